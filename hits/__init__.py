@@ -1,0 +1,1 @@
+"""HITs: campaigns, HITs, assignments, qualifications and gold (Mechanical Turk concepts)."""

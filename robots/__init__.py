@@ -1,0 +1,1 @@
+"""Robots: the robot-client REST API, the client SDK, learning and simulated robots."""

@@ -1,0 +1,10 @@
+from django.apps import AppConfig
+
+
+class AccountsConfig(AppConfig):
+    name = "crowdplatform.accounts"
+    label = "accounts"
+    verbose_name = "Accounts and robot clients"
+
+    def ready(self) -> None:
+        from . import signals  # noqa: F401

@@ -1,0 +1,38 @@
+"""DRF permission rules shared by the apps."""
+
+from __future__ import annotations
+
+from rest_framework.permissions import BasePermission
+
+from .models import RobotToken
+
+
+class IsRobotClient(BasePermission):
+    """Only robot clients (token authentication) may call this endpoint."""
+
+    message = (
+        "This endpoint is for robot clients: authenticate with 'Authorization: Token <token>'."
+    )
+
+    def has_permission(self, request, view) -> bool:
+        return isinstance(request.auth, RobotToken)
+
+
+class IsRobotClientOrStaff(BasePermission):
+    message = "This endpoint is for robot clients and staff."
+
+    def has_permission(self, request, view) -> bool:
+        if isinstance(request.auth, RobotToken):
+            return True
+        user = request.user
+        return bool(user and user.is_authenticated and user.is_staff)
+
+
+class IsWorker(BasePermission):
+    """A person signed in with a browser session (not a robot token)."""
+
+    message = "This endpoint is for signed-in people, not robot tokens."
+
+    def has_permission(self, request, view) -> bool:
+        user = request.user
+        return bool(user and user.is_authenticated and not isinstance(request.auth, RobotToken))

@@ -1,0 +1,90 @@
+"""Writes for accounts: sign-up, robot clients, tokens, the requesters group."""
+
+from __future__ import annotations
+
+import secrets
+from datetime import timedelta
+
+from django.contrib.auth import get_user_model
+from django.contrib.auth.models import Group, Permission
+from django.db import transaction
+from django.utils import timezone
+
+from .models import RobotClient, RobotToken, WorkerProfile, hash_token
+
+REQUESTERS_GROUP = "requesters"
+# Apps whose models requesters manage in the admin.
+REQUESTER_APPS = ("hits", "tilegame", "robots")
+# Models of other apps that requesters may look at or act on.
+REQUESTER_EXTRA = {
+    "accounts": ("view_robotclient", "view_robottoken", "view_workerprofile"),
+    "auth": ("view_user",),
+}
+LAST_USED_RESOLUTION = timedelta(seconds=60)
+
+
+def worker_signup(*, username: str, password: str, email: str = "", display_name: str = ""):
+    """Create a worker account with its profile (password already validated by the form)."""
+    user_model = get_user_model()
+    with transaction.atomic():
+        user = user_model.objects.create_user(username=username, email=email, password=password)
+        WorkerProfile.objects.create(user=user, display_name=display_name)
+    return user
+
+
+def profile_get_or_create(*, user) -> WorkerProfile:
+    profile, _ = WorkerProfile.objects.get_or_create(user=user)
+    return profile
+
+
+def requester_group_ensure() -> Group:
+    """Create (or refresh) the requesters group with every permission the admin needs."""
+    group, _ = Group.objects.get_or_create(name=REQUESTERS_GROUP)
+    perms = list(Permission.objects.filter(content_type__app_label__in=REQUESTER_APPS))
+    for app_label, codenames in REQUESTER_EXTRA.items():
+        perms += list(
+            Permission.objects.filter(content_type__app_label=app_label, codename__in=codenames)
+        )
+    group.permissions.set(perms)
+    return group
+
+
+def requester_create(*, username: str, password: str, email: str = ""):
+    """A requester is a staff user in the requesters group."""
+    user_model = get_user_model()
+    with transaction.atomic():
+        user = user_model.objects.create_user(
+            username=username, email=email, password=password, is_staff=True
+        )
+        WorkerProfile.objects.create(user=user)
+        user.groups.add(requester_group_ensure())
+    return user
+
+
+def robot_client_create(*, name: str, owner, verified: bool = False) -> tuple[RobotClient, str]:
+    """Create a robot client and its first token; the raw token is returned only here."""
+    with transaction.atomic():
+        client = RobotClient.objects.create(name=name, owner=owner, verified=verified)
+        raw = robot_token_issue(client=client, label="initial")
+    return client, raw
+
+
+def robot_token_issue(*, client: RobotClient, label: str = "") -> str:
+    """Issue a new token. The caller must show it now: it is never retrievable again."""
+    raw = secrets.token_urlsafe(32)
+    RobotToken.objects.create(client=client, key_hash=hash_token(raw), prefix=raw[:8], label=label)
+    return raw
+
+
+def robot_token_revoke(*, token: RobotToken) -> None:
+    RobotToken.objects.filter(pk=token.pk, revoked_at__isnull=True).update(
+        revoked_at=timezone.now()
+    )
+
+
+def robot_token_touch(*, token: RobotToken) -> None:
+    """Record use, at most once a minute per token (a single UPDATE, no read-modify-write)."""
+    now = timezone.now()
+    if token.last_used_at is None or now - token.last_used_at >= LAST_USED_RESOLUTION:
+        RobotToken.objects.filter(pk=token.pk).update(last_used_at=now)
+        token.last_used_at = now

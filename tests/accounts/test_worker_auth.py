@@ -1,0 +1,99 @@
+"""Workers sign up, log in, log out and edit their profile in the browser."""
+
+import pytest
+from django.contrib.auth import get_user_model
+from django.test import Client
+from django.urls import reverse
+
+pytestmark = pytest.mark.django_db
+
+
+def test_signup_creates_account_and_logs_in():
+    browser = Client()
+    response = browser.post(
+        reverse("signup"),
+        {
+            "username": "newbie",
+            "email": "newbie@example.org",
+            "display_name": "New Bee",
+            "password1": "correct-Horse-battery-7",
+            "password2": "correct-Horse-battery-7",
+        },
+        follow=True,
+    )
+    assert response.status_code == 200
+    assert response.context["user"].username == "newbie"
+    assert b"New Bee" in response.content
+    assert get_user_model().objects.get(username="newbie").profile.display_name == "New Bee"
+
+
+def test_signup_refuses_weak_password_and_creates_nothing():
+    response = Client().post(
+        reverse("signup"),
+        {"username": "weak", "password1": "12345678", "password2": "12345678"},
+    )
+    assert response.status_code == 200
+    assert "password2" in response.context["form"].errors
+    assert not get_user_model().objects.filter(username="weak").exists()
+
+
+def test_signup_is_csrf_protected():
+    browser = Client(enforce_csrf_checks=True)
+    response = browser.post(
+        reverse("signup"),
+        {
+            "username": "x1",
+            "password1": "correct-Horse-battery-7",
+            "password2": "correct-Horse-battery-7",
+        },
+    )
+    assert response.status_code == 403
+    assert not get_user_model().objects.filter(username="x1").exists()
+
+
+def test_login_and_logout(worker, password):
+    browser = Client()
+    response = browser.post(
+        reverse("login"), {"username": worker.username, "password": password}, follow=True
+    )
+    assert response.context["user"].is_authenticated
+    assert b"Log out" in browser.get(reverse("home")).content
+    browser.post(reverse("logout"))
+    assert not browser.get(reverse("home")).context["user"].is_authenticated
+
+
+def test_login_with_wrong_password_fails(worker):
+    response = Client().post(reverse("login"), {"username": worker.username, "password": "nope"})
+    assert response.status_code == 200
+    assert not response.context["user"].is_authenticated
+    assert response.context["form"].errors
+
+
+def test_profile_requires_login_and_saves_display_name(worker):
+    browser = Client()
+    assert browser.get(reverse("profile")).status_code == 302
+    browser.force_login(worker)
+    browser.post(reverse("profile"), {"display_name": "Alice A."})
+    worker.profile.refresh_from_db()
+    assert worker.profile.display_name == "Alice A."
+    assert b"Alice A." in browser.get(reverse("profile")).content
+
+
+def test_worker_cannot_use_the_admin(worker):
+    browser = Client()
+    browser.force_login(worker)
+    response = browser.get("/admin/")
+    assert response.status_code == 302
+    assert "/admin/login/" in response["Location"]
+
+
+def test_requester_can_use_the_admin_and_sees_robot_clients(db):
+    from crowdplatform.accounts.services import requester_create
+
+    requester = requester_create(username="req", password="correct-Horse-battery-7")
+    browser = Client()
+    browser.force_login(requester)
+    assert browser.get("/admin/").status_code == 200
+    assert browser.get("/admin/accounts/robotclient/").status_code == 200
+    # A requester is not a superuser: user management stays out of reach.
+    assert browser.get("/admin/auth/user/add/").status_code == 403

@@ -1,0 +1,63 @@
+"""The settings contract: environment only; production refuses to start without a key."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_django(env_overrides: dict[str, str], *args: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DJANGO_")}
+    env.update(env_overrides)
+    return subprocess.run(
+        [sys.executable, "manage.py", *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_production_without_secret_key_refuses_to_start():
+    result = run_django({"DJANGO_ENV": "production"}, "check")
+    assert result.returncode != 0
+    assert "DJANGO_SECRET_KEY is not set" in result.stderr
+
+
+def test_production_settings_pass_the_deploy_check():
+    result = run_django(
+        {
+            "DJANGO_ENV": "production",
+            "DJANGO_SECRET_KEY": "test-" + "k9Xw2Lq7Zr" * 6,
+            "DJANGO_ALLOWED_HOSTS": "crowd.example.org",
+        },
+        "check",
+        "--deploy",
+        "--fail-level",
+        "WARNING",
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_unknown_environment_name_is_refused():
+    result = run_django({"DJANGO_ENV": "staging"}, "check")
+    assert result.returncode != 0
+    assert "DJANGO_ENV must be" in result.stderr
+
+
+@pytest.mark.django_db
+def test_migrations_are_complete():
+    from django.core.management import call_command
+
+    call_command("makemigrations", "--check", "--dry-run", verbosity=0)
+
+
+def test_development_default_is_embedded(settings):
+    if os.environ.get("DATABASE_URL"):
+        pytest.skip("DATABASE_URL is set: this run uses PostgreSQL")
+    assert settings.DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3"

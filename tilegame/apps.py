@@ -1,0 +1,8 @@
+from django.apps import AppConfig
+
+
+class TilegameConfig(AppConfig):
+    """Attribute groups, images, labels and label requests, game sessions, Proof of Play."""
+
+    name = "tilegame"
+    verbose_name = "Tile-matching game and labels"
