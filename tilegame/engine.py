@@ -1,0 +1,530 @@
+"""The tile-matching game's rules (PURE: no Django). ``static/tilegame/engine.js`` is the same
+rules in JavaScript; the shared vectors in ``tests/vectors/`` prove the two equal.
+
+Every choice below is pinned; engine.js mirrors it line for line. Integer arithmetic only.
+
+Generator
+    Mulberry32 on a 32-bit state, masked to 32 bits after every add and multiply. The state
+    starts at the session seed (an integer 0 <= seed < 2**32). ``below(n)`` draws one output
+    ``u`` and returns ``(u * n) >> 32`` (JS ``Math.floor(u * n / 4294967296)``), n <= 2**21.
+    The generator is never reseeded: levels, refills, reloads and shuffles all continue it.
+
+Tile set
+    A list of integer codes, one per tile: ``code >= 0`` is a known tile of attribute id
+    ``code`` (0..65535), ``-1`` (``UNKNOWN``) is an unknown tile. 1..256 tiles, at least one
+    known. Board cells hold tile *indices* into this list. ``encode_tiles`` turns the server's
+    ``[{"attribute": name} | {"token": t}, ...]`` into codes (ids in order of first appearance).
+
+Drawing a tile
+    Training level: ``known[below(len(known))]`` where ``known`` lists the known tile indices
+    in ascending order (unknown tiles are filtered out, never drawn). Other levels: ``t =
+    below(len(tiles))``; if ``t`` is unknown and the board already holds ``UNKNOWN_CAP`` (4)
+    unknown cells, one more draw replaces it: ``known[below(len(known))]``.
+
+Board
+    8 columns x 10 rows; ``board[row * 8 + col]``, row 0 at the top; actions name cells as
+    ``[col, row]``. A new board is filled row-major (row 0 left to right, then row 1, ...).
+    After a clear, the remaining tiles of each column fall to the bottom keeping their order;
+    then the empty cells are filled column by column (left to right), each top to bottom.
+
+Chains
+    ``{"type": "chain", "cells": [[col, row], ...]}``. *Legal*: 3..80 cells, each a pair of
+    integers inside the board, all distinct, each 8-neighbour-adjacent to the previous one.
+    A legal chain *clears* iff it holds at least one known tile, at most one unknown cell, and
+    all its known tiles share one attribute. With exactly one unknown cell it also yields a
+    match ``{"tile": i, "attribute": a, "cell": [col, row]}``. A legal chain that does not
+    clear is a *player error* (reason, first that applies: ``no_known``, ``too_many_unknown``,
+    ``mixed_attributes``): errors += 1, nothing else changes.
+
+Legal versus wrong
+    An *illegal* action (malformed, geometrically impossible, booster locked or used up, game
+    over, ...) raises ``ReplayError(code)``, leaves the state untouched, and makes the whole
+    submission refused. A legal chain that does not clear is part of the game: it counts as
+    a player error and replays like any other move. Codes, checked in this order: shape
+    (``bad_action``; unknown booster name ``booster_unknown``), phase (``game_over``,
+    ``level_cleared``, ``not_cleared``), then per type: chain ``too_short``, ``too_long``,
+    then per cell in order ``bad_action`` (not a pair of integers), ``out_of_bounds``,
+    ``repeated_cell``, ``not_adjacent``; booster ``booster_locked``, ``booster_used_up``,
+    ``booster_unaffordable``, ``bad_tile``. Actions carry exactly the keys shown, no more.
+    Integral floats (``2.0``) count as integers, booleans never do.
+
+Scoring
+    A cleared chain of L cells scores ``10 * L + 5 * (L - 3) ** 2``, plus ``MATCH_BONUS``
+    (15) when it yields a match. ``score`` is the level's score, ``total`` the session's.
+
+Levels (``LEVEL_TABLE``; level n > 10: target 1400 + 200 * (n - 10), error limit 1)
+    level:  1    2    3    4    5    6    7    8     9     10
+    target: 200  300  400  500  600  750  900  1050  1200  1400
+    errors: 6    5    5    4    4    3    3    2     2     1
+    Levels 1-2 are training (known tiles only). The level is cleared when score >= target
+    (checked after the refill; phase becomes ``CLEARED``); it is lost when errors > error
+    limit (phase ``OVER``: the session's game has ended, every further action is refused).
+    In phase ``CLEARED`` only ``{"type": "next"}`` is legal: it starts level + 1 with score,
+    errors and booster uses reset and a new board from the generator (``total`` is kept).
+
+Boosters (``{"type": "booster", "name": ...}``; uses are per level; cost is deducted from
+the level score and must be affordable)
+    shuffle: unlocked at level 3, 2 uses, cost 0 - Fisher-Yates the current board.
+    reload:  unlocked at level 4, 1 use,  cost 0 - a new board, filled as at level start.
+    remove:  unlocked at level 5, 1 use,  cost 20 - ``"tile": i`` clears every cell holding
+             tile index i (i must be on the board), then gravity and refill. No points, no
+             match, never clears the level.
+
+Fisher-Yates
+    For i from 79 down to 1: j = below(i + 1); swap board[i] and board[j].
+
+Staying playable
+    After every board change (new level, refill, booster) the engine checks that some chain
+    clears (any clearing chain has a clearing 3-cell prefix, so 3-cell chains suffice). If
+    none does: up to 8 automatic Fisher-Yates shuffles (event ``reshuffled`` each), then up
+    to 2 regenerations (a new row-major fill, event ``regenerated`` each), then a repair:
+    cells (0,9), (1,9), (2,9) get the lowest known tile index (event ``repaired``). Skipped
+    when the level was just cleared (``next`` makes a new board anyway).
+
+State (``state_to_json``: canonical JSON, sorted keys, no spaces, integers only)
+    {"board": [80 tile indices], "errors", "level", "matches" (session total), "moves"
+    (legal actions applied), "phase" (0 playing, 1 cleared, 2 over), "reshuffles" (automatic,
+    session total), "rng" (generator state), "score", "seed", "tiles": [codes], "total",
+    "used": {"reload", "remove", "shuffle"}, "v": 1}
+    ``digest(state)`` is the SHA-256 hex of that text (engine.js carries its own SHA-256).
+
+Results (``apply`` returns, JSON-serialisable)
+    {"ok": bool (false only for a player error), "kind": "clear" | "error" | "booster" |
+    "next", "reason": None | player-error reason, "cells": [[col, row], ...] cleared (chain
+    order; row-major for remove), "points": score change, "match": None | {...}, "events":
+    [...] in order, from "level_cleared", "level_lost", "level_started", "reshuffled",
+    "regenerated", "repaired"}
+
+``apply`` mutates the state in place (validating everything first); ``replay`` works on a
+copy. Incremental replay: keep ``state_to_json`` of the last verified state and call
+``replay(seed, tiles, new_actions, from_state=state_from_json(text))``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Final
+
+from tilegame.engine_state import (
+    BOOSTER_NAMES,
+    BOOSTERS,
+    CELLS,
+    CLEARED,
+    COLS,
+    EMPTY,
+    LEVEL_TABLE,
+    MASK32,
+    MATCH_BONUS,
+    MAX_AUTO_SHUFFLES,
+    MAX_LEVEL,
+    MAX_REGENERATIONS,
+    OVER,
+    PLAYING,
+    ROWS,
+    TRAINING_LEVELS,
+    UNKNOWN,
+    UNKNOWN_CAP,
+    ActionResult,
+    GameState,
+    Match,
+    ReplayError,
+    as_int,
+    canonical_json,
+    chain_points,
+    check_tiles,
+    digest,
+    encode_tiles,
+    generator_outputs,
+    level_info,
+    level_row,
+    mulberry32,
+    state_from_json,
+    state_to_json,
+)
+
+__all__ = [
+    "BOOSTERS",
+    "CELLS",
+    "COLS",
+    "LEVEL_TABLE",
+    "MATCH_BONUS",
+    "ROWS",
+    "UNKNOWN",
+    "UNKNOWN_CAP",
+    "ActionResult",
+    "GameState",
+    "Match",
+    "ReplayError",
+    "apply",
+    "canonical_json",
+    "chain_points",
+    "digest",
+    "encode_tiles",
+    "generator_outputs",
+    "has_valid_chain",
+    "level_info",
+    "mulberry32",
+    "new_game",
+    "replay",
+    "state_from_json",
+    "state_to_json",
+    "valid_chains",
+]
+
+
+def _neighbours(i: int) -> tuple[int, ...]:
+    c, r = i % COLS, i // COLS
+    out = []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if (dc or dr) and 0 <= c + dc < COLS and 0 <= r + dr < ROWS:
+                out.append((r + dr) * COLS + c + dc)
+    return tuple(out)
+
+
+NEIGHBOURS: Final = tuple(_neighbours(i) for i in range(CELLS))
+
+
+def _draw_tile(state: GameState, known: list[int], unknown_on_board: int) -> int:
+    if state.level <= TRAINING_LEVELS:
+        return known[state.below(len(known))]
+    t = state.below(len(state.tiles))
+    if state.tiles[t] == UNKNOWN and unknown_on_board >= UNKNOWN_CAP:
+        t = known[state.below(len(known))]
+    return t
+
+
+def _known(tiles: list[int]) -> list[int]:
+    return [i for i, code in enumerate(tiles) if code != UNKNOWN]
+
+
+def _fill(state: GameState) -> None:
+    known = _known(state.tiles)
+    board = state.board
+    unknown = 0
+    for i in range(CELLS):
+        t = _draw_tile(state, known, unknown)
+        board[i] = t
+        if state.tiles[t] == UNKNOWN:
+            unknown += 1
+
+
+def _gravity_refill(state: GameState) -> None:
+    board, tiles = state.board, state.tiles
+    for c in range(COLS):
+        kept = [board[r * COLS + c] for r in range(ROWS) if board[r * COLS + c] != EMPTY]
+        gap = ROWS - len(kept)
+        for r in range(ROWS):
+            board[r * COLS + c] = EMPTY if r < gap else kept[r - gap]
+    unknown = sum(1 for t in board if t != EMPTY and tiles[t] == UNKNOWN)
+    known = _known(tiles)
+    for c in range(COLS):
+        for r in range(ROWS):
+            i = r * COLS + c
+            if board[i] != EMPTY:
+                break
+            t = _draw_tile(state, known, unknown)
+            board[i] = t
+            if tiles[t] == UNKNOWN:
+                unknown += 1
+
+
+def _shuffle(state: GameState) -> None:
+    board = state.board
+    for i in range(CELLS - 1, 0, -1):
+        j = state.below(i + 1)
+        board[i], board[j] = board[j], board[i]
+
+
+def _codes(state: GameState) -> list[int]:
+    tiles = state.tiles
+    return [tiles[t] for t in state.board]
+
+
+def has_valid_chain(state: GameState) -> bool:
+    """Whether some chain on the board would clear."""
+    codes = _codes(state)
+    for m in range(CELLS):
+        cm = codes[m]
+        if cm != UNKNOWN:
+            same = unknown = 0
+            for n in NEIGHBOURS[m]:
+                c = codes[n]
+                if c == cm:
+                    same += 1
+                elif c == UNKNOWN:
+                    unknown += 1
+            if same >= 2 or (same and unknown):
+                return True
+        else:
+            seen = set()
+            for n in NEIGHBOURS[m]:
+                c = codes[n]
+                if c != UNKNOWN:
+                    if c in seen:
+                        return True
+                    seen.add(c)
+    return False
+
+
+def _triple_clears(a: int, m: int, b: int) -> bool:
+    trio = (a, m, b)
+    known = {c for c in trio if c != UNKNOWN}
+    return len(known) == 1 and trio.count(UNKNOWN) <= 1
+
+
+def valid_chains(state: GameState, limit: int = 0) -> list[list[list[int]]]:
+    """Every clearing 3-cell chain ``[a, m, b]`` (a < b as cell indices), ordered by m, a, b;
+    at most ``limit`` of them when ``limit > 0``."""
+    codes = _codes(state)
+    out: list[list[list[int]]] = []
+    for m in range(CELLS):
+        nb = NEIGHBOURS[m]
+        for x in range(len(nb)):
+            for y in range(x + 1, len(nb)):
+                a, b = nb[x], nb[y]
+                if _triple_clears(codes[a], codes[m], codes[b]):
+                    out.append([[i % COLS, i // COLS] for i in (a, m, b)])
+                    if limit and len(out) >= limit:
+                        return out
+    return out
+
+
+def _ensure_playable(state: GameState, events: list[str]) -> None:
+    if has_valid_chain(state):
+        return
+    for _ in range(MAX_AUTO_SHUFFLES):
+        _shuffle(state)
+        state.reshuffles += 1
+        events.append("reshuffled")
+        if has_valid_chain(state):
+            return
+    for _ in range(MAX_REGENERATIONS):
+        _fill(state)
+        events.append("regenerated")
+        if has_valid_chain(state):
+            return
+    t = _known(state.tiles)[0]
+    for c in range(3):
+        state.board[(ROWS - 1) * COLS + c] = t
+    events.append("repaired")
+
+
+def _start_level(state: GameState, level: int) -> None:
+    state.level = level
+    state.phase = PLAYING
+    state.score = 0
+    state.errors = 0
+    state.used = dict.fromkeys(BOOSTER_NAMES, 0)
+
+
+def new_game(seed: int, tiles: list[int], level: int = 1) -> GameState:
+    """A new game at ``level``: the board is filled from ``seed``."""
+    s = as_int(seed)
+    if s is None or not 0 <= s <= MASK32:
+        raise ReplayError("bad_seed", "an integer 0 <= seed < 2**32")
+    lv = as_int(level)
+    if lv is None or not 1 <= lv <= MAX_LEVEL:
+        raise ReplayError("bad_level", f"an integer 1..{MAX_LEVEL}")
+    codes = check_tiles(tiles)
+    state = GameState(s, s, codes, [EMPTY] * CELLS, lv, PLAYING, 0, 0, 0, {}, 0, 0, 0)
+    _start_level(state, lv)
+    _fill(state)
+    _ensure_playable(state, [])
+    return state
+
+
+def _result(kind: str, **kw: Any) -> ActionResult:
+    r: ActionResult = {
+        "ok": kind != "error",
+        "kind": kind,
+        "reason": None,
+        "cells": [],
+        "points": 0,
+        "match": None,
+        "events": [],
+    }
+    r.update(kw)  # type: ignore[typeddict-item]
+    return r
+
+
+def _check_keys(action: dict[Any, Any], keys: set[str]) -> None:
+    if set(action) != keys:
+        raise ReplayError("bad_action", f"keys must be {sorted(keys)}")
+
+
+def _check_phase(state: GameState, kind: str) -> None:
+    if state.phase == OVER:
+        raise ReplayError("game_over", "the game has ended")
+    if kind == "next":
+        if state.phase != CLEARED:
+            raise ReplayError("not_cleared", "the level is still being played")
+    elif state.phase == CLEARED:
+        raise ReplayError("level_cleared", "the level is cleared: start the next one")
+
+
+def _chain_cells(cells: list[Any]) -> list[int]:
+    if len(cells) < 3:
+        raise ReplayError("too_short", "a chain has at least 3 cells")
+    if len(cells) > CELLS:
+        raise ReplayError("too_long", f"a chain has at most {CELLS} cells")
+    out: list[int] = []
+    seen: set[int] = set()
+    for k, cell in enumerate(cells):
+        if not isinstance(cell, list | tuple) or len(cell) != 2:
+            raise ReplayError("bad_action", f"cell {k} is not [col, row]")
+        c, r = as_int(cell[0]), as_int(cell[1])
+        if c is None or r is None:
+            raise ReplayError("bad_action", f"cell {k} is not [col, row]")
+        if not (0 <= c < COLS and 0 <= r < ROWS):
+            raise ReplayError("out_of_bounds", f"cell {k} is outside the board")
+        i = r * COLS + c
+        if i in seen:
+            raise ReplayError("repeated_cell", f"cell {k} repeats")
+        if out:
+            p = out[-1]
+            if max(abs(p % COLS - c), abs(p // COLS - r)) != 1:
+                raise ReplayError("not_adjacent", f"cell {k} is not next to cell {k - 1}")
+        seen.add(i)
+        out.append(i)
+    return out
+
+
+def _apply_chain(state: GameState, cells: list[int]) -> ActionResult:
+    tiles, board = state.tiles, state.board
+    codes = [tiles[board[i]] for i in cells]
+    unknown = [k for k, code in enumerate(codes) if code == UNKNOWN]
+    attrs = {code for code in codes if code != UNKNOWN}
+    reason = None
+    if not attrs:
+        reason = "no_known"
+    elif len(unknown) > 1:
+        reason = "too_many_unknown"
+    elif len(attrs) > 1:
+        reason = "mixed_attributes"
+    state.moves += 1
+    if reason is not None:
+        state.errors += 1
+        events = []
+        if state.errors > level_row(state.level)[1]:
+            state.phase = OVER
+            events.append("level_lost")
+        return _result("error", reason=reason, events=events)
+    match: Match | None = None
+    if unknown:
+        i = cells[unknown[0]]
+        match = {"tile": board[i], "attribute": attrs.pop(), "cell": [i % COLS, i // COLS]}
+        state.matches += 1
+    points = chain_points(len(cells), match is not None)
+    state.score += points
+    state.total += points
+    for i in cells:
+        board[i] = EMPTY
+    _gravity_refill(state)
+    events = []
+    if state.score >= level_row(state.level)[0]:
+        state.phase = CLEARED
+        events.append("level_cleared")
+    else:
+        _ensure_playable(state, events)
+    return _result(
+        "clear",
+        cells=[[i % COLS, i // COLS] for i in cells],
+        points=points,
+        match=match,
+        events=events,
+    )
+
+
+def _apply_booster(state: GameState, action: dict[Any, Any]) -> ActionResult:
+    name = action["name"]
+    unlock, uses, cost = BOOSTERS[name]
+    tile = -1
+    if name == "remove":
+        t = as_int(action.get("tile"))
+        if t is None:
+            raise ReplayError("bad_action", "remove needs an integer tile")
+        tile = t
+    _check_phase(state, "booster")
+    if state.level < unlock:
+        raise ReplayError("booster_locked", f"{name} unlocks at level {unlock}")
+    if state.used[name] >= uses:
+        raise ReplayError("booster_used_up", f"{name} has no uses left on this level")
+    if state.score < cost:
+        raise ReplayError("booster_unaffordable", f"{name} costs {cost} points")
+    if name == "remove" and tile not in state.board:
+        raise ReplayError("bad_tile", "that tile is not on the board")
+    state.used[name] += 1
+    state.score -= cost
+    state.total -= cost
+    state.moves += 1
+    cleared: list[list[int]] = []
+    if name == "shuffle":
+        _shuffle(state)
+    elif name == "reload":
+        _fill(state)
+    else:
+        for i in range(CELLS):
+            if state.board[i] == tile:
+                state.board[i] = EMPTY
+                cleared.append([i % COLS, i // COLS])
+        _gravity_refill(state)
+    events: list[str] = []
+    _ensure_playable(state, events)
+    return _result("booster", cells=cleared, points=-cost, events=events)
+
+
+def apply(state: GameState, action: object) -> ActionResult:
+    """Apply one action in place; raise ``ReplayError`` (state untouched) if it is illegal."""
+    if not isinstance(action, dict) or action.get("type") not in ("chain", "booster", "next"):
+        raise ReplayError("bad_action", "type must be chain, booster or next")
+    kind = action["type"]
+    if kind == "chain":
+        _check_keys(action, {"type", "cells"})
+        cells = action["cells"]
+        if not isinstance(cells, list | tuple):
+            raise ReplayError("bad_action", "cells must be a list")
+        _check_phase(state, kind)
+        return _apply_chain(state, _chain_cells(list(cells)))
+    if kind == "booster":
+        name = action.get("name")
+        if not isinstance(name, str):
+            raise ReplayError("bad_action", "booster needs a name")
+        if name not in BOOSTERS:
+            raise ReplayError("booster_unknown", f"no booster {name!r}")
+        _check_keys(action, {"type", "name", "tile"} if name == "remove" else {"type", "name"})
+        return _apply_booster(state, action)
+    _check_keys(action, {"type"})
+    _check_phase(state, kind)
+    state.moves += 1
+    _start_level(state, state.level + 1)
+    _fill(state)
+    events = ["level_started"]
+    _ensure_playable(state, events)
+    return _result("next", events=events)
+
+
+def replay(
+    seed: int,
+    tiles: list[int],
+    actions: list[Any],
+    level: int = 1,
+    from_state: GameState | None = None,
+) -> tuple[GameState, list[ActionResult]]:
+    """Replay ``actions`` from a new game (or from a copy of ``from_state``, which must
+    belong to ``seed`` and ``tiles``). Raises ``ReplayError`` with ``index`` set."""
+    if from_state is None:
+        state = new_game(seed, tiles, level)
+    else:
+        if from_state.seed != seed or from_state.tiles != check_tiles(tiles):
+            raise ReplayError("state_mismatch", "the state belongs to another seed or tile set")
+        state = from_state.copy()
+    if not isinstance(actions, list | tuple):
+        raise ReplayError("bad_action", "actions must be a list")
+    results = []
+    for k, action in enumerate(actions):
+        try:
+            results.append(apply(state, action))
+        except ReplayError as exc:
+            exc.index = k
+            raise
+    return state, results
