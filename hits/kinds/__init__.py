@@ -1,0 +1,89 @@
+"""HIT kinds as plug-ins: one module per kind, one registry mapping kind name -> module.
+
+A kind module defines a class implementing :class:`HitKind` and registers an instance
+with :func:`register`. The HIT machinery (``hits.services``, ``hits.views``, the admin and
+the robot API) knows kinds only through this interface:
+
+- ``validate_config(config)``: the campaign-level, kind-specific inputs (e.g. the build
+  kind's data-source label and instruction variant); returns the cleaned config.
+- ``validate_payload(payload, config)``: one HIT's item (e.g. what to build); returns the
+  cleaned payload.
+- ``validate_answer(answer, payload, config)``: a worker's answer; returns the cleaned
+  answer. Blank work is refused here.
+- ``template``: the task-page template. It is rendered with ``hit``, ``payload``,
+  ``config``, ``campaign``, ``assignment`` (or None), ``preview`` (inputs disabled) and
+  ``form_action``; its form posts one field, ``answer``, holding the answer as JSON.
+- ``render_answer(answer, payload)``: safe HTML showing an answer to a reviewer (admin).
+- ``aggregate(payload, answers)``: combine approved answers of one HIT into a result.
+
+Every ``validate_*`` raises :class:`KindValidationError` with ``{field: message}`` so the
+API can answer 400 naming the field.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+
+class KindValidationError(ValueError):
+    """Bad kind-specific input. ``errors`` maps a field name to a message (or list)."""
+
+    def __init__(self, errors: dict[str, Any]) -> None:
+        super().__init__("; ".join(f"{k}: {v}" for k, v in errors.items()))
+        self.errors = errors
+
+
+@runtime_checkable
+class HitKind(Protocol):
+    name: str
+    label: str
+    template: str
+
+    def validate_config(self, config: dict[str, Any]) -> dict[str, Any]: ...
+
+    def validate_payload(self, payload: Any, config: dict[str, Any]) -> dict[str, Any]: ...
+
+    def validate_answer(
+        self, answer: Any, payload: dict[str, Any], config: dict[str, Any]
+    ) -> dict[str, Any]: ...
+
+    def render_answer(self, answer: dict[str, Any], payload: dict[str, Any]) -> str: ...
+
+    def aggregate(
+        self, payload: dict[str, Any], answers: list[dict[str, Any]]
+    ) -> dict[str, Any]: ...
+
+
+_REGISTRY: dict[str, HitKind] = {}
+
+
+def register(kind: HitKind) -> HitKind:
+    if kind.name in _REGISTRY and _REGISTRY[kind.name] is not kind:
+        raise ValueError(f"HIT kind {kind.name!r} is registered twice")
+    _REGISTRY[kind.name] = kind
+    return kind
+
+
+def _load_builtin() -> None:
+    """Import the kind modules shipped with the platform (each registers itself)."""
+    import importlib
+    import pkgutil
+
+    for info in pkgutil.iter_modules(__path__):
+        if not info.name.startswith("_"):
+            importlib.import_module(f"{__name__}.{info.name}")
+
+
+def get_kind(name: str) -> HitKind:
+    if not _REGISTRY:
+        _load_builtin()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise KindValidationError({"kind": f"unknown HIT kind {name!r}"}) from None
+
+
+def kind_choices() -> list[tuple[str, str]]:
+    if not _REGISTRY:
+        _load_builtin()
+    return [(k.name, k.label) for k in sorted(_REGISTRY.values(), key=lambda k: k.name)]
