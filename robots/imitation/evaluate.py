@@ -1,0 +1,217 @@
+"""Goal-inference learning curves on synthetic demonstrations (seed 000, section V-C, Fig. 7).
+
+Run ``python -m robots.imitation.evaluate``: it draws synthetic demonstrations
+(:mod:`robots.imitation.synthetic`), and for each of ``--splits`` random 80/20 train/test
+splits trains a :class:`~robots.imitation.goal_model.GoalModel` on the first n training
+demonstrations for every n in ``--sizes``, then scores the test split:
+
+* ``class`` and each colour's part: accuracy of the most probable marginal value;
+* ``all four``: the four part names right at once;
+* ``missing``: each used colour (part name not ``""``) in turn hidden from the model and its
+  part name predicted from the others, pooled over the four colours.
+
+It prints mean +- standard deviation over the splits and writes the curves to a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robots.imitation._grids import COLOURS, FloatArray
+from robots.imitation.features import extract_features
+from robots.imitation.goal_model import GoalModel
+from robots.imitation.synthetic import CLASSES, make_demonstrations
+
+__all__ = ["METRICS", "MISSING_BY_COLOUR", "format_table", "learning_curves", "main", "plot_curves"]
+
+#: Metric names, in table order.
+METRICS = ("class", *COLOURS, "all four", "missing")
+#: Extra curves: the missing-part accuracy of each colour alone (plotted, not tabled).
+MISSING_BY_COLOUR = tuple(f"missing {colour}" for colour in COLOURS)
+_LINE_COLOURS = {"class": "black", "all four": "grey", "missing": "black"}
+_LINE_COLOURS.update({c: c for c in COLOURS} | {f"missing {c}": c for c in COLOURS})
+_LINE_COLOURS["yellow"] = _LINE_COLOURS["missing yellow"] = "goldenrod"
+DEFAULT_SIZES = (25, 50, 100, 200, 400, 800)
+
+
+def learning_curves(
+    features: Any,
+    classes: Any,
+    parts: Any,
+    sizes: Sequence[int],
+    *,
+    n_splits: int = 10,
+    test_size: float = 0.2,
+    alpha: float = 1.0,
+    random_state: int | None = 0,
+) -> dict[str, Any]:
+    """Accuracy of the goal model against training-set size over random splits.
+
+    Parameters
+    ----------
+    features : array-like of int, shape (N, 4, 529)
+        Precomputed features (:func:`robots.imitation.features.extract_features`).
+    classes : array-like of str, shape (N,)
+    parts : array-like of str, shape (N, 4)
+    sizes : sequence of int
+        Training-set sizes; sizes above the training split are dropped.
+    n_splits : int, default=10
+        Random train/test splits.
+    test_size : float, default=0.2
+        Test fraction of each split.
+    alpha : float, default=1.0
+        Smoothing of the goal model.
+    random_state : int or None, default=0
+
+    Returns
+    -------
+    dict
+        ``"sizes"``: ndarray (S,) of the sizes used; ``"scores"``: dict metric name ->
+        ndarray (n_splits, S) of accuracies, for every name in :data:`METRICS` and
+        :data:`MISSING_BY_COLOUR` (NaN where the test split never uses that colour).
+    """
+    feats = np.asarray(features)
+    y_c = np.asarray(classes, dtype=str)
+    y_p = np.asarray(parts, dtype=str)
+    n = feats.shape[0]
+    n_test = max(1, round(test_size * n))
+    n_train = n - n_test
+    used = np.array(sorted({int(s) for s in sizes if 0 < int(s) <= n_train}), dtype=np.int64)
+    if used.size == 0:
+        raise ValueError(f"no training size in {list(sizes)} fits {n_train} training samples")
+    rng = np.random.default_rng(random_state)
+    names = METRICS + MISSING_BY_COLOUR
+    scores = {name: np.full((n_splits, used.size), np.nan) for name in names}
+    for split in range(n_splits):
+        perm = rng.permutation(n)
+        test, train = perm[:n_test], perm[n_test:]
+        for j, size in enumerate(used):
+            idx = train[:size]
+            model = GoalModel(alpha=alpha).fit_features(feats[idx], y_c[idx], y_p[idx])
+            acc = model.accuracy_features(feats[test], y_c[test], y_p[test])
+            scores["class"][split, j] = acc["class"]
+            for k, colour in enumerate(COLOURS):
+                scores[colour][split, j] = acc["parts"][k]
+                scores[f"missing {colour}"][split, j] = acc["missing"][k]
+            scores["all four"][split, j] = acc["all_four"]
+            n_used = (y_p[test] != "").sum(axis=0)
+            hits = np.nan_to_num(np.asarray(acc["missing"])) * n_used
+            scores["missing"][split, j] = hits.sum() / max(int(n_used.sum()), 1)
+    return {"sizes": used, "scores": scores}
+
+
+def format_table(curves: dict[str, Any]) -> str:
+    """The learning curves as a text table, ``mean±sd`` per metric and training size."""
+    width = 12
+    lines = ["train".rjust(6) + "".join(f"  {name:<{width}}" for name in METRICS)]
+    for j, size in enumerate(curves["sizes"]):
+        cells = []
+        for name in METRICS:
+            column: FloatArray = curves["scores"][name][:, j]
+            cells.append(f"  {f'{np.mean(column):.3f}±{np.std(column):.3f}':<{width}}")
+        lines.append(f"{int(size):>6}" + "".join(cells))
+    return "\n".join(lines)
+
+
+def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> Path:
+    """Write the curves as a two-panel PNG (Fig. 7 (a) and (b) of seed 000).
+
+    Parameters
+    ----------
+    curves : dict
+        Output of :func:`learning_curves`.
+    out : Path
+        PNG file to write; missing parent directories are created.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = curves["sizes"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    panels = (("class", *COLOURS, "all four"), ("missing", *MISSING_BY_COLOUR))
+    labels = ("(a) object and part names", "(b) a single missing part")
+    for ax, names, label in zip(axes, panels, labels, strict=True):
+        for name in names:
+            values = curves["scores"][name]
+            ax.errorbar(
+                sizes,
+                np.nanmean(values, axis=0),
+                yerr=np.nanstd(values, axis=0),
+                marker="o",
+                capsize=3,
+                label=name,
+                color=_LINE_COLOURS[name],
+                linestyle="--" if name in ("all four", *MISSING_BY_COLOUR) else "-",
+            )
+        ax.set_xscale("log")
+        ax.set_xticks(sizes, [str(int(v)) for v in sizes])
+        ax.minorticks_off()
+        ax.set_xlabel("training demonstrations")
+        ax.set_title(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[0].set_ylabel("test accuracy (mean ± sd)")
+    axes[0].set_ylim(0.0, 1.02)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(
+        prog="python -m robots.imitation.evaluate",
+        description="Goal-model learning curves on SYNTHETIC demonstrations.",
+    )
+    parser.add_argument("--n-per-class", type=int, default=120)
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_SIZES))
+    parser.add_argument("--splits", type=int, default=10)
+    parser.add_argument("--alpha", type=float, default=1.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("var/imitation_eval.png"))
+    args = parser.parse_args(argv)
+
+    start = time.perf_counter()
+    grids, classes, parts = make_demonstrations(args.n_per_class, random_state=args.seed)
+    curves = learning_curves(
+        extract_features(grids),
+        classes,
+        parts,
+        args.sizes,
+        n_splits=args.splits,
+        alpha=args.alpha,
+        random_state=args.seed,
+    )
+    title = (
+        f"synthetic demonstrations: {len(grids)} ({len(CLASSES)} classes x "
+        f"{args.n_per_class}), {args.splits} random 80/20 splits, alpha={args.alpha:g}"
+    )
+    print(title)
+    print(format_table(curves))
+    path = plot_curves(curves, args.out, title)
+    print(f"plot: {path} ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
