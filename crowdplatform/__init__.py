@@ -1,5 +1,6 @@
-"""crowdplatform: a crowdsourcing platform through which robots get help from people."""
+"""crowdplatform: a crowdsourcing platform through which robots get help from people.
 
-from .celery import app as celery_app
-
-__all__ = ("celery_app",)
+The Celery app lives in ``crowdplatform.celery`` (``celery -A crowdplatform`` finds it)
+and is loaded when Django starts (``CoreConfig.ready``), not on package import, so the
+PURE subpackages such as ``crowdplatform.quality`` stay free of Django and Celery.
+"""

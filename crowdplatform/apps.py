@@ -7,3 +7,7 @@ class CoreConfig(AppConfig):
     name = "crowdplatform"
     label = "core"
     verbose_name = "crowdplatform"
+
+    def ready(self) -> None:
+        # Make the Celery app current so @shared_task binds to it in web processes too.
+        from .celery import app  # noqa: F401
