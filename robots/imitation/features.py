@@ -20,7 +20,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
 
 from robots.imitation._grids import N_COLOURS, SIDE, IntArray, as_grids
 
@@ -34,17 +34,21 @@ N_FEATURES = 1 + 2**4 + 2**9
 __all__ = ["N_FEATURES", "WINDOW_OFFSETS", "WINDOW_SIZES", "extract_features", "feature_name"]
 
 
-def _pattern_counts(onehot: IntArray, n: int) -> IntArray:
-    """Histogram of n x n window pattern codes, shape ``(N, 4, 2 ** (n * n))``."""
-    n_grids = onehot.shape[0]
-    windows = sliding_window_view(onehot, (n, n), axis=(2, 3))  # (N, 4, P, P, n, n)
-    weights = (2 ** np.arange(n * n, dtype=np.int64)).reshape(n, n)
-    codes = np.einsum("gkabij,ij->gkab", windows, weights)  # (N, 4, P, P)
-    n_codes = 2 ** (n * n)
-    rows = np.arange(n_grids * N_COLOURS, dtype=np.int64).reshape(n_grids, N_COLOURS, 1, 1)
-    flat = (rows * n_codes + codes).ravel()
-    counts = np.bincount(flat, minlength=n_grids * N_COLOURS * n_codes)
-    return counts.reshape(n_grids, N_COLOURS, n_codes).astype(np.int64)
+def _pattern_codes(onehot: NDArray[np.uint16], n: int) -> NDArray[np.uint16]:
+    """Pattern code of every n x n window, shape ``(N, 4, 10 - n, 10 - n)``.
+
+    Separable: first the code of every n-wide row segment (bit j for column j), then n
+    stacked segments (row i shifted by i * n bits). Each step is a whole-array shifted add;
+    the only Python loops run over the n - 1 extra columns and rows of the window.
+    """
+    p = SIDE - n + 1
+    rows = onehot[..., 0:p].copy()
+    for j in range(1, n):
+        rows += onehot[..., j : j + p] << j
+    codes = rows[:, :, 0:p, :].copy()
+    for i in range(1, n):
+        codes += rows[:, :, i : i + p, :] << (i * n)
+    return codes
 
 
 def extract_features(grids: Any) -> IntArray:
@@ -68,12 +72,22 @@ def extract_features(grids: Any) -> IntArray:
         If the grids have the wrong shape or hold a code outside 0..4.
     """
     g = as_grids(grids).reshape(-1, SIDE, SIDE)
+    n_grids = g.shape[0]
     colours = np.arange(1, N_COLOURS + 1, dtype=np.int64).reshape(1, N_COLOURS, 1, 1)
-    onehot = (g[:, None, :, :] == colours).astype(np.int64)  # (N, 4, 9, 9)
-    out = np.empty((g.shape[0], N_COLOURS, N_FEATURES), dtype=np.int64)
-    out[:, :, 0] = onehot.sum(axis=(2, 3))
-    out[:, :, 1:17] = _pattern_counts(onehot, 2)
-    out[:, :, 17:] = _pattern_counts(onehot, 3)
+    onehot = (g[:, None, :, :] == colours).astype(np.uint16)  # (N, 4, 9, 9)
+    # one flat histogram index per (grid, colour, window): row * 529 + feature index
+    n_windows = [(SIDE - n + 1) ** 2 for n in (2, 3)]
+    index = np.empty((n_grids, N_COLOURS, sum(n_windows)), dtype=np.intp)
+    index[:, :, : n_windows[0]] = _pattern_codes(onehot, 2).reshape(n_grids, N_COLOURS, -1)
+    index[:, :, : n_windows[0]] += WINDOW_OFFSETS[2]
+    index[:, :, n_windows[0] :] = _pattern_codes(onehot, 3).reshape(n_grids, N_COLOURS, -1)
+    index[:, :, n_windows[0] :] += WINDOW_OFFSETS[3]
+    index += (np.arange(n_grids * N_COLOURS, dtype=np.intp) * N_FEATURES).reshape(
+        n_grids, N_COLOURS, 1
+    )
+    counts = np.bincount(index.ravel(), minlength=n_grids * N_COLOURS * N_FEATURES)
+    out = counts.reshape(n_grids, N_COLOURS, N_FEATURES).astype(np.int64, copy=False)
+    out[:, :, 0] = onehot.sum(axis=(2, 3), dtype=np.int64)
     return out
 
 

@@ -489,6 +489,9 @@ class GoalModel:
             ok = ok and self.feature_log_prob_[k].shape == (n_p, kept.shape[0])
         if not ok:
             raise ValueError("goal model tables have inconsistent shapes")
+        tables = [self.class_log_prior_, *self.part_log_prob_, *self.feature_log_prob_]
+        if not all(np.all(np.isfinite(t)) for t in tables):
+            raise ValueError("goal model log probabilities must all be finite")
 
     def _check_features(self, features: Any) -> IntArray:
         feats = np.asarray(features)

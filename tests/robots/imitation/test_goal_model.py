@@ -224,6 +224,10 @@ def test_json_round_trip_predicts_the_same():
     broken["feature_log_prob"][0] = broken["feature_log_prob"][0][:1]
     with pytest.raises(ValueError, match="shapes"):
         GoalModel.from_dict(broken)
+    broken = json.loads(text)
+    broken["class_log_prior"][0] = float("nan")
+    with pytest.raises(ValueError, match="finite"):
+        GoalModel.from_dict(broken)
     with pytest.raises(ValueError, match="version"):
         GoalModel.from_dict({**json.loads(text), "format_version": 99})
 
