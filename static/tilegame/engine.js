@@ -438,7 +438,7 @@ function applyBooster(state, action) {
   }
   const events = [];
   ensurePlayable(state, events);
-  return result("booster", { cells: cleared, points: -cost, events });
+  return result("booster", { cells: cleared, points: 0 - cost, events }); // 0 - cost: never -0
 }
 
 // Apply one action in place; throw ReplayError (state untouched) if it is illegal.
