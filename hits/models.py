@@ -1,1 +1,453 @@
-"""Models of this app (see ARCHITECTURE.md)."""
+"""Campaigns, HITs, assignments, qualifications, gold, the worker ledger and blocks.
+
+The concepts mirror Mechanical Turk (seed 002 §II) so requesters feel at home:
+
+* a :class:`Campaign` is a HIT type plus a batch (title, reward, assignments per HIT,
+  durations, qualification requirements), owned by a requester *or* a robot client;
+* a :class:`HIT` is one item with a kind-specific payload;
+* an :class:`Assignment` is one worker on one HIT:
+  ``accepted -> submitted -> approved | rejected``, or ``accepted -> returned | expired``
+  (the slot goes back to the pool). A worker never gets the same HIT twice (database
+  constraint); a HIT never gets more *live* assignments (accepted, submitted, approved,
+  rejected) than the campaign asks for -- ``assignment_accept`` locks the HIT row.
+
+Choices written down here (SPEC: "where the seeds are vague, choose"):
+
+* Rejected assignments keep their slot, as on Mechanical Turk, unless the campaign sets
+  ``republish_rejected`` -- then a rejected slot goes back to the pool (useful after a
+  spammer's work was rejected wholesale).
+* Gold HITs (``is_gold``) have no assignment cap: every worker may do each gold item once,
+  so every worker can be scored. They are left out of the progress counts.
+* The approval rate of a worker with no reviewed work is 100 % (Mechanical Turk does the
+  same), so newcomers can start.
+"""
+
+from __future__ import annotations
+
+from decimal import Decimal
+
+from django.conf import settings
+from django.core.validators import MaxValueValidator, MinValueValidator
+from django.db import models
+from django.db.models import Q
+
+from crowdplatform.accounts.models import RobotClient
+
+
+def _one_owner(prefix: str) -> Q:
+    return Q(**{f"{prefix}_user__isnull": False, f"{prefix}_client__isnull": True}) | Q(
+        **{f"{prefix}_user__isnull": True, f"{prefix}_client__isnull": False}
+    )
+
+
+class Campaign(models.Model):
+    """A HIT type plus a batch of HITs."""
+
+    class Status(models.TextChoices):
+        DRAFT = "draft", "draft"
+        PUBLISHED = "published", "published"
+        PAUSED = "paused", "paused"
+        FINISHED = "finished", "finished"
+
+    kind = models.CharField(max_length=40, help_text="A registered HIT kind (hits.kinds).")
+    title = models.CharField(max_length=200)
+    description = models.TextField(blank=True)
+    instructions = models.TextField(blank=True)
+    reward = models.DecimalField(
+        max_digits=8,
+        decimal_places=2,
+        default=Decimal("0.05"),
+        validators=[MinValueValidator(Decimal("0.00"))],
+    )
+    assignments_per_hit = models.PositiveIntegerField(
+        default=3, validators=[MinValueValidator(1), MaxValueValidator(1000)]
+    )
+    assignment_duration = models.DurationField(help_text="Time a worker has for one HIT.")
+    lifetime = models.DurationField(help_text="How long the campaign stays open once published.")
+    auto_approval_delay = models.DurationField(
+        help_text="Submitted work not reviewed within this delay is approved automatically."
+    )
+    status = models.CharField(max_length=10, choices=Status.choices, default=Status.DRAFT)
+    owner_user = models.ForeignKey(
+        settings.AUTH_USER_MODEL,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="campaigns",
+    )
+    owner_client = models.ForeignKey(
+        RobotClient, null=True, blank=True, on_delete=models.PROTECT, related_name="campaigns"
+    )
+    config = models.JSONField(default=dict, blank=True, help_text="Kind-specific inputs.")
+    republish_rejected = models.BooleanField(
+        default=False, help_text="A rejected assignment gives its slot back to the pool."
+    )
+    spam_min_gold = models.PositiveIntegerField(
+        default=3,
+        validators=[MinValueValidator(1)],
+        help_text="Gold answers a worker needs before a spam verdict.",
+    )
+    spam_max_error_rate = models.DecimalField(
+        max_digits=4,
+        decimal_places=3,
+        default=Decimal("0.5"),
+        validators=[MinValueValidator(Decimal("0")), MaxValueValidator(Decimal("1"))],
+        help_text="A worker whose gold error rate is above this is declared a spammer.",
+    )
+    created_at = models.DateTimeField(auto_now_add=True)
+    published_at = models.DateTimeField(null=True, blank=True)
+    expires_at = models.DateTimeField(null=True, blank=True)
+
+    class Meta:
+        ordering = ["-created_at", "-id"]
+        constraints = [
+            models.CheckConstraint(condition=_one_owner("owner"), name="hits_campaign_one_owner"),
+            models.CheckConstraint(
+                condition=Q(status__in=["draft", "published", "paused", "finished"]),
+                name="hits_campaign_status_valid",
+            ),
+            models.CheckConstraint(
+                condition=Q(assignments_per_hit__gte=1), name="hits_campaign_assignments_min"
+            ),
+            models.CheckConstraint(condition=Q(reward__gte=0), name="hits_campaign_reward_min"),
+        ]
+        indexes = [models.Index(fields=["status", "expires_at"], name="hits_campaign_open")]
+
+    def __str__(self) -> str:
+        return f"{self.title} ({self.kind})"
+
+    @property
+    def owner(self):
+        """The requester user or robot client that owns the campaign."""
+        return self.owner_client if self.owner_client_id else self.owner_user
+
+
+class HIT(models.Model):
+    """One item of a campaign."""
+
+    campaign = models.ForeignKey(Campaign, on_delete=models.CASCADE, related_name="hits")
+    payload = models.JSONField(default=dict)
+    is_gold = models.BooleanField(default=False)
+    gold_answer = models.JSONField(null=True, blank=True)
+    mturk_hit_id = models.CharField(max_length=64, blank=True, db_index=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["id"]
+        verbose_name = "HIT"
+        verbose_name_plural = "HITs"
+        constraints = [
+            models.CheckConstraint(
+                condition=Q(is_gold=False) | Q(gold_answer__isnull=False),
+                name="hits_hit_gold_has_answer",
+            )
+        ]
+
+    def __str__(self) -> str:
+        return f"HIT {self.pk} of {self.campaign_id}"
+
+
+class Assignment(models.Model):
+    """One worker on one HIT."""
+
+    class Status(models.TextChoices):
+        ACCEPTED = "accepted", "accepted"
+        SUBMITTED = "submitted", "submitted"
+        APPROVED = "approved", "approved"
+        REJECTED = "rejected", "rejected"
+        RETURNED = "returned", "returned"
+        EXPIRED = "expired", "expired"
+
+    hit = models.ForeignKey(HIT, on_delete=models.CASCADE, related_name="assignments")
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="assignments"
+    )
+    status = models.CharField(max_length=10, choices=Status.choices, default=Status.ACCEPTED)
+    answer = models.JSONField(null=True, blank=True)
+    accepted_at = models.DateTimeField()
+    deadline = models.DateTimeField()
+    submitted_at = models.DateTimeField(null=True, blank=True)
+    auto_approve_at = models.DateTimeField(null=True, blank=True)
+    reviewed_at = models.DateTimeField(null=True, blank=True)
+    feedback = models.TextField(blank=True)
+    mturk_assignment_id = models.CharField(max_length=64, blank=True, db_index=True)
+
+    class Meta:
+        ordering = ["-accepted_at", "-id"]
+        constraints = [
+            models.UniqueConstraint(
+                fields=["hit", "worker"], name="hits_one_assignment_per_worker"
+            ),
+            models.CheckConstraint(
+                condition=Q(
+                    status__in=[
+                        "accepted",
+                        "submitted",
+                        "approved",
+                        "rejected",
+                        "returned",
+                        "expired",
+                    ]
+                ),
+                name="hits_assignment_status_valid",
+            ),
+            models.CheckConstraint(
+                condition=Q(status__in=["accepted", "returned", "expired"])
+                | Q(submitted_at__isnull=False, answer__isnull=False),
+                name="hits_assignment_submitted_has_answer",
+            ),
+        ]
+        indexes = [
+            models.Index(fields=["status", "deadline"], name="hits_assignment_due"),
+            models.Index(fields=["status", "auto_approve_at"], name="hits_assignment_autoapprove"),
+            models.Index(fields=["worker", "status"], name="hits_assignment_worker"),
+        ]
+
+    def __str__(self) -> str:
+        return f"assignment {self.pk} ({self.status})"
+
+
+# Statuses that hold a slot of the HIT (returned/expired ones gave it back).
+LIVE_STATUSES = ("accepted", "submitted", "approved", "rejected")
+REVIEWED_STATUSES = ("approved", "rejected")
+
+
+class QualificationType(models.Model):
+    """A requester-defined qualification test: multiple-choice questions and a pass mark."""
+
+    name = models.CharField(max_length=120, unique=True)
+    description = models.TextField(blank=True)
+    owner_user = models.ForeignKey(
+        settings.AUTH_USER_MODEL,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="qualification_types",
+    )
+    owner_client = models.ForeignKey(
+        RobotClient,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="qualification_types",
+    )
+    pass_mark = models.PositiveIntegerField(
+        default=80,
+        validators=[MaxValueValidator(100)],
+        help_text="Minimum score in percent; below it the qualification is not granted.",
+    )
+    retake_delay = models.DurationField(
+        null=True,
+        blank=True,
+        help_text="Wait before a worker may take the test again; empty = no retakes.",
+    )
+    is_active = models.BooleanField(default=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["name"]
+        constraints = [
+            models.CheckConstraint(condition=_one_owner("owner"), name="hits_qualtype_one_owner"),
+            models.CheckConstraint(
+                condition=Q(pass_mark__lte=100), name="hits_qualtype_pass_mark_max"
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return self.name
+
+
+class QualificationQuestion(models.Model):
+    qualification_type = models.ForeignKey(
+        QualificationType, on_delete=models.CASCADE, related_name="questions"
+    )
+    text = models.TextField()
+    choices = models.JSONField(help_text='The options, e.g. ["red", "blue", "green"].')
+    correct_choice = models.PositiveIntegerField(help_text="Index (from 0) of the right option.")
+    order = models.PositiveIntegerField(default=0)
+
+    class Meta:
+        ordering = ["order", "id"]
+
+    def __str__(self) -> str:
+        return self.text[:60]
+
+
+class QualificationScore(models.Model):
+    """A worker's result on a qualification test (the latest attempt)."""
+
+    qualification_type = models.ForeignKey(
+        QualificationType, on_delete=models.CASCADE, related_name="scores"
+    )
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="qualification_scores"
+    )
+    score = models.PositiveIntegerField(validators=[MaxValueValidator(100)])
+    passed = models.BooleanField(default=False)
+    attempts = models.PositiveIntegerField(default=1)
+    taken_at = models.DateTimeField()
+
+    class Meta:
+        ordering = ["-taken_at"]
+        constraints = [
+            models.UniqueConstraint(
+                fields=["qualification_type", "worker"], name="hits_one_score_per_worker"
+            ),
+            models.CheckConstraint(condition=Q(score__lte=100), name="hits_score_max"),
+        ]
+
+    def __str__(self) -> str:
+        return f"{self.worker} · {self.qualification_type}: {self.score}"
+
+
+class QualificationRequirement(models.Model):
+    """What a worker needs to see and accept a campaign's HITs."""
+
+    class System(models.TextChoices):
+        APPROVAL_RATE = "approval_rate", "approval rate (%)"
+        APPROVED_COUNT = "approved_count", "number of approved HITs"
+
+    class Comparator(models.TextChoices):
+        GTE = ">=", "at least"
+        LTE = "<=", "at most"
+        EQ = "=", "exactly"
+        EXISTS = "exists", "has it"
+
+    campaign = models.ForeignKey(Campaign, on_delete=models.CASCADE, related_name="requirements")
+    system = models.CharField(max_length=20, choices=System.choices, blank=True)
+    qualification_type = models.ForeignKey(
+        QualificationType,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="requirements",
+    )
+    comparator = models.CharField(max_length=6, choices=Comparator.choices, default=">=")
+    value = models.DecimalField(max_digits=10, decimal_places=2, null=True, blank=True)
+
+    class Meta:
+        constraints = [
+            models.CheckConstraint(
+                condition=(Q(system="") & Q(qualification_type__isnull=False))
+                | (~Q(system="") & Q(qualification_type__isnull=True)),
+                name="hits_requirement_one_subject",
+            ),
+            models.CheckConstraint(
+                condition=Q(comparator="exists") | Q(value__isnull=False),
+                name="hits_requirement_value_needed",
+            ),
+            models.CheckConstraint(
+                condition=Q(comparator__in=[">=", "<=", "=", "exists"]),
+                name="hits_requirement_comparator_valid",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        subject = self.get_system_display() if self.system else str(self.qualification_type)
+        if self.comparator == "exists":
+            return f"{subject}: required"
+        return f"{subject} {self.comparator} {self.value.normalize() if self.value else ''}"
+
+
+class GoldResult(models.Model):
+    """Whether a worker's answer to a gold HIT matched the gold answer."""
+
+    assignment = models.OneToOneField(
+        Assignment, on_delete=models.CASCADE, related_name="gold_result"
+    )
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="gold_results"
+    )
+    campaign = models.ForeignKey(Campaign, on_delete=models.CASCADE, related_name="gold_results")
+    correct = models.BooleanField()
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created_at"]
+
+    def __str__(self) -> str:
+        return f"{self.worker}: {'right' if self.correct else 'wrong'} on {self.assignment_id}"
+
+
+class LedgerEntry(models.Model):
+    """Money owed to a worker: one reward per approved assignment, and bonuses."""
+
+    class Kind(models.TextChoices):
+        REWARD = "reward", "reward"
+        BONUS = "bonus", "bonus"
+
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.PROTECT, related_name="ledger_entries"
+    )
+    amount = models.DecimalField(max_digits=10, decimal_places=2)
+    kind = models.CharField(max_length=10, choices=Kind.choices)
+    assignment = models.ForeignKey(
+        Assignment, on_delete=models.PROTECT, related_name="ledger_entries"
+    )
+    campaign = models.ForeignKey(Campaign, on_delete=models.PROTECT, related_name="ledger_entries")
+    reason = models.CharField(max_length=500, blank=True)
+    created = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created", "-id"]
+        verbose_name_plural = "ledger entries"
+        constraints = [
+            models.UniqueConstraint(
+                fields=["assignment"],
+                condition=Q(kind="reward"),
+                name="hits_one_reward_per_assignment",
+            ),
+            models.CheckConstraint(condition=Q(amount__gte=0), name="hits_ledger_amount_min"),
+            models.CheckConstraint(
+                condition=Q(kind__in=["reward", "bonus"]), name="hits_ledger_kind_valid"
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return f"{self.kind} {self.amount} to {self.worker}"
+
+
+class WorkerBlock(models.Model):
+    """A requester (user or robot client) no longer wants work from this worker."""
+
+    requester_user = models.ForeignKey(
+        settings.AUTH_USER_MODEL,
+        null=True,
+        blank=True,
+        on_delete=models.CASCADE,
+        related_name="worker_blocks_made",
+    )
+    requester_client = models.ForeignKey(
+        RobotClient,
+        null=True,
+        blank=True,
+        on_delete=models.CASCADE,
+        related_name="worker_blocks_made",
+    )
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="blocks"
+    )
+    reason = models.CharField(max_length=500, blank=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created_at"]
+        constraints = [
+            models.CheckConstraint(
+                condition=_one_owner("requester"), name="hits_block_one_requester"
+            ),
+            models.UniqueConstraint(
+                fields=["requester_user", "worker"],
+                condition=Q(requester_user__isnull=False),
+                name="hits_block_once_per_user",
+            ),
+            models.UniqueConstraint(
+                fields=["requester_client", "worker"],
+                condition=Q(requester_client__isnull=False),
+                name="hits_block_once_per_client",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        requester = self.requester_client or self.requester_user
+        return f"{self.worker} blocked by {requester}"
