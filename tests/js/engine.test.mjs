@@ -139,3 +139,18 @@ test("stateFromJson refuses a damaged state", () => {
     assert.throws(() => engine.stateFromJson(bad), (e) => e.code === "bad_state", bad.slice(0, 40));
   }
 });
+
+test("boundaries: a booster costing exactly the score is affordable, the exact target clears", () => {
+  const state = engine.newGame(21, [0, 0, 1, 1, 2, 2, -1], 5);
+  state.score = 20;
+  const tile = state.board[0];
+  const result = engine.apply(state, { type: "booster", name: "remove", tile });
+  assert.equal(result.points, -20);
+  assert.equal(state.score, 0);
+  assert.ok(result.cells.some(([c, r]) => c === 0 && r === 0));
+  const near = engine.newGame(3, [0, 0, 1, 1], 1);
+  near.score = engine.levelInfo(1).target - 30;
+  const cells = engine.validChains(near, 1)[0];
+  assert.deepEqual(engine.apply(near, { type: "chain", cells }).events, ["level_cleared"]);
+  assert.equal(near.phase, engine.CLEARED);
+});

@@ -338,6 +338,14 @@ def test_reaching_the_target_clears_the_level_and_next_starts_the_following_one(
         engine.apply(state, {"type": "next"})
 
 
+def test_reaching_the_target_exactly_clears_the_level():
+    state = engine.new_game(3, [0, 0, 1, 1], 1)
+    state.score = engine.level_info(1)["target"] - 30
+    r = engine.apply(state, {"type": "chain", "cells": engine.valid_chains(state, 1)[0]})
+    assert r["points"] == 30 and r["events"] == ["level_cleared"]
+    assert state.phase == engine.CLEARED
+
+
 def test_one_error_more_than_the_limit_ends_the_game():
     state = _mix_state([0, 2, 0, 0])
     state.level = 9  # error limit 2
@@ -405,6 +413,9 @@ def test_remove_clears_every_tile_of_one_kind_for_20_points():
     r = engine.apply(state, {"type": "booster", "name": "remove", "tile": tile})
     assert r["cells"] == where and r["points"] == -20 and r["match"] is None
     assert state.score == 5 and state.matches == 0
+    state = engine.new_game(21, SESSION, 5)
+    state.score = 20
+    assert engine.apply(state, {"type": "booster", "name": "remove", "tile": 0})["points"] == -20
 
 
 # --- state, digest and replay --------------------------------------------------------------
