@@ -1,0 +1,185 @@
+"""The ``rate`` HIT kind: rate ten block models of one class from 1 (poor) to 5 (excellent).
+
+Seed 000 §III-C / §V-B: the crowd rates ten models of the same class at a time; the
+ratings, averaged and normalised, are the crowd-satisfaction score the imitation search
+uses (``sd`` score, eq. 3).
+
+Payload ``{"class_name": str, "models": [{"id": str, "grid": [81 ints 0..4]}, ...]}`` with
+one to :data:`MAX_MODELS` (normally ten) models with distinct ids; an id is normally a
+``Demonstration.key`` (``"assignment:<id>"``) from :mod:`hits.datasets`.
+Answer ``{"ratings": {model_id: 1..5}}``: every model rated, nothing else.
+Aggregation per model: mean rating, ``normalised = (mean - 1) / 4`` in [0, 1], count.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from django.utils.html import escape, format_html, format_html_join
+
+from hits.kinds import KindValidationError, register
+from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html
+
+MAX_MODELS = 10
+MAX_ID = 100
+LOW, HIGH = 1, 5
+LABELS = {1: "poor", 2: "fair", 3: "good", 4: "very good", 5: "excellent"}
+
+
+# --------------------------------------------------------------------------- pure helpers
+
+
+def clean_config(config: Any) -> dict[str, Any]:
+    """The rate kind takes no campaign inputs."""
+    if config in (None, {}):
+        return {}
+    if not isinstance(config, dict):
+        raise KindValidationError({"config": "must be an object"})
+    raise KindValidationError({sorted(config)[0]: "unknown field (the rate kind has no options)"})
+
+
+def clean_payload(payload: Any) -> dict[str, Any]:
+    if not isinstance(payload, dict):
+        raise KindValidationError({"payload": "must be an object with class_name and models"})
+    extra = sorted(set(payload) - {"class_name", "models"})
+    if extra:
+        raise KindValidationError({extra[0]: "unknown field (allowed: class_name, models)"})
+    class_name = clean_text(
+        payload.get("class_name"),
+        field="class_name",
+        max_length=MAX_CLASS_NAME,
+        required=True,
+        what="the class name",
+    )
+    models = payload.get("models")
+    if not isinstance(models, list) or not 1 <= len(models) <= MAX_MODELS:
+        raise KindValidationError({"models": f"must be a list of 1 to {MAX_MODELS} models"})
+    seen: set[str] = set()
+    out = []
+    for i, model in enumerate(models):
+        if not isinstance(model, dict) or set(model) != {"id", "grid"}:
+            raise KindValidationError({f"models[{i}]": 'must be {"id": str, "grid": [81 ints]}'})
+        model_id = model["id"]
+        if not isinstance(model_id, str) or not model_id.strip() or len(model_id) > MAX_ID:
+            raise KindValidationError(
+                {f"models[{i}].id": f"must be a non-empty string of at most {MAX_ID} characters"}
+            )
+        if model_id in seen:
+            raise KindValidationError({f"models[{i}].id": f"duplicate model id {model_id!r}"})
+        seen.add(model_id)
+        grid = clean_grid(model["grid"], field=f"models[{i}].grid", limit=None)
+        out.append({"id": model_id, "grid": grid})
+    return {"class_name": class_name, "models": out}
+
+
+def _rating(value: Any) -> int | None:
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value if LOW <= value <= HIGH else None
+    if isinstance(value, str) and value.strip().isdigit():
+        return _rating(int(value.strip()))
+    return None
+
+
+def clean_answer(answer: Any, payload: dict[str, Any]) -> dict[str, Any]:
+    """Every model of the payload rated with an integer 1..5; no other keys."""
+    if not isinstance(answer, dict):
+        raise KindValidationError({"answer": "must be an object with ratings"})
+    extra = sorted(set(answer) - {"ratings"})
+    if extra:
+        raise KindValidationError({extra[0]: "unknown field (allowed: ratings)"})
+    ratings = answer.get("ratings")
+    if not isinstance(ratings, dict):
+        raise KindValidationError({"ratings": "must map each model id to a rating 1..5"})
+    ids = [m["id"] for m in payload.get("models", [])]
+    unknown = sorted(set(ratings) - set(ids))
+    if unknown:
+        raise KindValidationError({f"ratings[{unknown[0]}]": "not a model of this HIT"})
+    out: dict[str, int] = {}
+    for n, model_id in enumerate(ids, start=1):
+        if model_id not in ratings:
+            raise KindValidationError({f"ratings[{model_id}]": f"rate model {n} (1..5)"})
+        value = _rating(ratings[model_id])
+        if value is None:
+            raise KindValidationError(
+                {f"ratings[{model_id}]": f"model {n}: the rating must be an integer 1..5"}
+            )
+        out[model_id] = value
+    return {"ratings": out}
+
+
+def satisfaction(values: Sequence[int]) -> dict[str, float | int]:
+    """Mean rating, normalised ``(mean - 1) / 4`` and count of some ratings (not empty)."""
+    if not values:
+        raise ValueError("no ratings")
+    mean = sum(values) / len(values)
+    return {"mean": mean, "normalised": (mean - LOW) / (HIGH - LOW), "count": len(values)}
+
+
+def collect_ratings(answers: Iterable[Mapping[str, Any]]) -> dict[str, list[int]]:
+    """Ratings per model id over cleaned answers (in first-seen order)."""
+    per_model: dict[str, list[int]] = {}
+    for answer in answers:
+        for model_id, value in (answer.get("ratings") or {}).items():
+            rating = _rating(value)
+            if rating is not None:
+                per_model.setdefault(str(model_id), []).append(rating)
+    return per_model
+
+
+def aggregate_ratings(answers: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+    per_model = collect_ratings(answers)
+    return {"models": {model_id: satisfaction(v) for model_id, v in per_model.items()}}
+
+
+# --------------------------------------------------------------------------- the kind
+
+
+class RateKind:
+    name = "rate"
+    label = "Rate ten block models (1 poor … 5 excellent)"
+    template = "hits/kinds/rate.html"
+
+    def validate_config(self, config: dict[str, Any]) -> dict[str, Any]:
+        return clean_config(config)
+
+    def validate_payload(self, payload: Any, config: dict[str, Any]) -> dict[str, Any]:
+        return clean_payload(payload)
+
+    def validate_answer(
+        self, answer: Any, payload: dict[str, Any], config: dict[str, Any]
+    ) -> dict[str, Any]:
+        return clean_answer(answer, payload)
+
+    def render_answer(self, answer: dict[str, Any], payload: dict[str, Any]) -> str:
+        if not isinstance(answer, dict):
+            return escape("(no answer)")
+        ratings = answer.get("ratings") or {}
+        cells = format_html_join(
+            "",
+            '<figure style="display:inline-block;margin:4px 8px;text-align:center">{}'
+            "<figcaption>{}. {} — <strong>{}</strong> {}</figcaption></figure>",
+            (
+                (
+                    grid_html(m["grid"], cell_px=9),
+                    n,
+                    m["id"],
+                    ratings.get(m["id"], "—"),
+                    LABELS.get(ratings.get(m["id"]), ""),
+                )
+                for n, m in enumerate(payload.get("models", []), start=1)
+            ),
+        )
+        return format_html(
+            '<div class="hit-answer hit-answer-rate"><p><strong>{}</strong></p>{}</div>',
+            payload.get("class_name", ""),
+            cells,
+        )
+
+    def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
+        return aggregate_ratings(answers)
+
+
+KIND = register(RateKind())
