@@ -98,6 +98,9 @@ Results (``apply`` returns, JSON-serialisable)
 ``apply`` mutates the state in place (validating everything first); ``replay`` works on a
 copy. Incremental replay: keep ``state_to_json`` of the last verified state and call
 ``replay(seed, tiles, new_actions, from_state=state_from_json(text))``.
+
+Layout: constants, generator, level table, ``GameState`` and canonical JSON live in
+``tilegame/engine_state.py`` (also PURE); import every public name from here.
 """
 
 from __future__ import annotations
