@@ -6,3 +6,31 @@ class HitsConfig(AppConfig):
 
     name = "hits"
     verbose_name = "HITs and campaigns"
+    nav_links = [("HITs", "hits:list"), ("My work", "hits:my-work")]
+
+    def ready(self) -> None:
+        # Register the kinds shipped with the platform before anything else registers one
+        # (the registry loads the built-in modules only while it is empty).
+        from .kinds import kind_choices
+
+        kind_choices()
+
+    def profile_section(self, user):
+        """The worker's record on the profile page: approval rate, approved HITs, earnings."""
+        from .qualifications import format_number, worker_record
+        from .selectors import earnings_of
+
+        record = worker_record(worker=user)
+        earnings = earnings_of(worker=user)
+        return {
+            "title": "Work record",
+            "template": "hits/profile_section.html",
+            "context": {
+                "approval_rate": format_number(record.approval_rate),
+                "approved": record.approved,
+                "rejected": record.rejected,
+                "submitted": record.submitted,
+                "reviewed": record.reviewed,
+                "earnings": earnings,
+            },
+        }

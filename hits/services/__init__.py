@@ -1,0 +1,78 @@
+"""Every write of the HIT machinery (``<noun>_<verb>(*, ...)``), one module per concern."""
+
+from .assignments import (
+    assignment_accept,
+    assignment_approve,
+    assignment_reject,
+    assignment_return,
+    assignment_submit,
+    assignments_auto_approve,
+    assignments_expire_overdue,
+    campaign_check_open,
+    live_statuses,
+    worker_check_eligible,
+)
+from .campaigns import (
+    CampaignStateError,
+    HitItem,
+    RequirementSpec,
+    campaign_create,
+    campaign_finish,
+    campaign_pause,
+    campaign_publish,
+    campaigns_finish_expired,
+    hit_items_clean,
+    hits_add,
+    kind_config_clean,
+)
+from .money import BonusError, worker_bonus
+from .qualifications import (
+    qualification_retake_check,
+    qualification_score_grant,
+    qualification_test_grade,
+)
+from .quality import (
+    gold_matches,
+    gold_record,
+    worker_block,
+    worker_block_for_campaign,
+    worker_declare_spammer,
+    worker_is_blocked,
+    worker_unblock,
+)
+
+__all__ = [
+    "BonusError",
+    "CampaignStateError",
+    "HitItem",
+    "RequirementSpec",
+    "assignment_accept",
+    "assignment_approve",
+    "assignment_reject",
+    "assignment_return",
+    "assignment_submit",
+    "assignments_auto_approve",
+    "assignments_expire_overdue",
+    "campaign_check_open",
+    "campaign_create",
+    "campaign_finish",
+    "campaign_pause",
+    "campaign_publish",
+    "campaigns_finish_expired",
+    "gold_matches",
+    "gold_record",
+    "hit_items_clean",
+    "hits_add",
+    "kind_config_clean",
+    "live_statuses",
+    "qualification_retake_check",
+    "qualification_score_grant",
+    "qualification_test_grade",
+    "worker_block",
+    "worker_block_for_campaign",
+    "worker_bonus",
+    "worker_check_eligible",
+    "worker_declare_spammer",
+    "worker_is_blocked",
+    "worker_unblock",
+]

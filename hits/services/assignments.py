@@ -1,0 +1,204 @@
+"""The assignment state machine.
+
+``accepted -> submitted -> approved | rejected``; ``accepted -> returned | expired``.
+Every transition is one status-checked UPDATE (``... WHERE status = 'accepted'``), so a
+transition happens at most once even when a beat task and a person race, and running a
+beat task twice changes nothing the second time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from django.db import IntegrityError, transaction
+from django.utils import timezone
+
+from crowdplatform.quality.spam import is_blank
+from hits.exceptions import HitRefused
+from hits.kinds import KindValidationError, get_kind
+from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
+from hits.qualifications import describe, unmet_requirements, worker_record
+
+from .quality import gold_record, worker_is_blocked
+
+S = Assignment.Status
+
+
+def live_statuses(campaign: Campaign) -> tuple[str, ...]:
+    """Statuses that hold a slot of a HIT of this campaign."""
+    if campaign.republish_rejected:
+        return tuple(s for s in LIVE_STATUSES if s != S.REJECTED)
+    return LIVE_STATUSES
+
+
+def campaign_check_open(*, campaign: Campaign, now=None) -> None:
+    """Refuse (HitRefused) when the campaign takes no new accepts."""
+    now = now or timezone.now()
+    if campaign.status == Campaign.Status.PAUSED:
+        raise HitRefused("paused", f"“{campaign.title}” is paused by its requester; try later.")
+    if campaign.status != Campaign.Status.PUBLISHED:
+        raise HitRefused("closed", f"“{campaign.title}” is not open for work.")
+    if campaign.expires_at is not None and campaign.expires_at <= now:
+        raise HitRefused("expired", f"“{campaign.title}” has ended: its lifetime is over.")
+
+
+def worker_check_eligible(*, campaign: Campaign, worker: Any) -> None:
+    """Refuse (HitRefused) a blocked or unqualified worker."""
+    if worker_is_blocked(campaign=campaign, worker=worker):
+        raise HitRefused("blocked", "The requester of this campaign does not accept your work.")
+    unmet = unmet_requirements(campaign=campaign, record=worker_record(worker=worker))
+    if unmet:
+        reasons = "; ".join(describe(r) for r in unmet)
+        raise HitRefused(
+            "not_qualified", f"You are not qualified for “{campaign.title}”: {reasons}."
+        )
+
+
+def assignment_accept(
+    *, hit: HIT, worker: Any, now=None, mturk_assignment_id: str = ""
+) -> Assignment:
+    """A worker takes a HIT. Never twice the same HIT, never more than the campaign asks.
+
+    The HIT row is locked (``SELECT ... FOR UPDATE``) while the live assignments are
+    counted and the new one inserted, so concurrent accepts are serialised per HIT.
+    """
+    now = now or timezone.now()
+    with transaction.atomic():
+        locked = HIT.objects.select_for_update().get(pk=hit.pk)
+        campaign = Campaign.objects.get(pk=locked.campaign_id)
+        campaign_check_open(campaign=campaign, now=now)
+        worker_check_eligible(campaign=campaign, worker=worker)
+        if Assignment.objects.filter(hit=locked, worker=worker).exists():
+            raise HitRefused("already_done", "You have already worked on this HIT.")
+        if not locked.is_gold:
+            live = Assignment.objects.filter(hit=locked, status__in=live_statuses(campaign)).count()
+            if live >= campaign.assignments_per_hit:
+                raise HitRefused("full", "This HIT has all the workers it needs; pick another one.")
+        try:
+            with transaction.atomic():
+                return Assignment.objects.create(
+                    hit=locked,
+                    worker=worker,
+                    status=S.ACCEPTED,
+                    accepted_at=now,
+                    deadline=now + campaign.assignment_duration,
+                    mturk_assignment_id=mturk_assignment_id,
+                )
+        except IntegrityError:
+            raise HitRefused("already_done", "You have already worked on this HIT.") from None
+
+
+def _expire_if_overdue(assignment: Assignment, now) -> bool:
+    return (
+        Assignment.objects.filter(pk=assignment.pk, status=S.ACCEPTED, deadline__lt=now).update(
+            status=S.EXPIRED
+        )
+        == 1
+    )
+
+
+def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assignment:
+    """Record the worker's answer (validated by the kind). Gold answers are scored.
+
+    Raises HitRefused when the assignment is no longer accepted or its time is up (it
+    is then marked expired), and KindValidationError for a bad or blank answer (the
+    assignment stays accepted, the worker can fix it).
+    """
+    now = now or timezone.now()
+    assignment = Assignment.objects.select_related("hit__campaign").get(pk=assignment.pk)
+    hit, campaign = assignment.hit, assignment.hit.campaign
+    if assignment.status != S.ACCEPTED:
+        raise HitRefused(
+            "not_active", f"This assignment is {assignment.status}; it cannot be submitted."
+        )
+    if assignment.deadline < now:
+        _expire_if_overdue(assignment, now)
+        raise HitRefused("expired", "Time is up: this assignment expired before it was submitted.")
+    if worker_is_blocked(campaign=campaign, worker=assignment.worker):
+        raise HitRefused("blocked", "The requester of this campaign does not accept your work.")
+    cleaned = get_kind(campaign.kind).validate_answer(answer, hit.payload, campaign.config)
+    if is_blank(cleaned):
+        raise KindValidationError({"answer": "The answer is empty: nothing was done."})
+    with transaction.atomic():
+        updated = Assignment.objects.filter(pk=assignment.pk, status=S.ACCEPTED).update(
+            status=S.SUBMITTED,
+            answer=cleaned,
+            submitted_at=now,
+            auto_approve_at=now + campaign.auto_approval_delay,
+        )
+        if updated != 1:
+            raise HitRefused("not_active", "This assignment is no longer active.")
+        assignment.refresh_from_db()
+        if hit.is_gold:
+            gold_record(assignment=assignment)
+    assignment.refresh_from_db()
+    return assignment
+
+
+def assignment_return(*, assignment: Assignment) -> bool:
+    """The worker gives the HIT back (its slot goes back to the pool)."""
+    return (
+        Assignment.objects.filter(pk=assignment.pk, status=S.ACCEPTED).update(status=S.RETURNED)
+        == 1
+    )
+
+
+def assignments_expire_overdue(*, now=None) -> int:
+    """Accepted assignments past their deadline become expired: one idempotent UPDATE."""
+    now = now or timezone.now()
+    return Assignment.objects.filter(status=S.ACCEPTED, deadline__lt=now).update(status=S.EXPIRED)
+
+
+@transaction.atomic
+def assignment_approve(
+    *, assignment: Assignment, feedback: str = "", allow_rejected: bool = False, now=None
+) -> bool:
+    """submitted (or, overturning a rejection, rejected) -> approved, and the reward goes
+    into the worker's ledger -- once per assignment (database constraint)."""
+    now = now or timezone.now()
+    sources = [S.SUBMITTED, S.REJECTED] if allow_rejected else [S.SUBMITTED]
+    fields: dict[str, Any] = {"status": S.APPROVED, "reviewed_at": now}
+    if feedback:
+        fields["feedback"] = feedback
+    if Assignment.objects.filter(pk=assignment.pk, status__in=sources).update(**fields) != 1:
+        return False
+    assignment = Assignment.objects.select_related("hit__campaign").get(pk=assignment.pk)
+    campaign = assignment.hit.campaign
+    LedgerEntry.objects.get_or_create(
+        assignment=assignment,
+        kind=LedgerEntry.Kind.REWARD,
+        defaults={
+            "worker_id": assignment.worker_id,
+            "amount": campaign.reward,
+            "campaign": campaign,
+            "reason": feedback[:500],
+        },
+    )
+    return True
+
+
+def assignment_reject(*, assignment: Assignment, feedback: str, now=None) -> bool:
+    """submitted -> rejected, with the reason shown to the worker. No reward."""
+    now = now or timezone.now()
+    return (
+        Assignment.objects.filter(pk=assignment.pk, status=S.SUBMITTED).update(
+            status=S.REJECTED, reviewed_at=now, feedback=feedback
+        )
+        == 1
+    )
+
+
+def assignments_auto_approve(*, now=None, limit: int = 1000) -> int:
+    """Approve submitted work whose auto-approval time has come (idempotent)."""
+    now = now or timezone.now()
+    ids = list(
+        Assignment.objects.filter(status=S.SUBMITTED, auto_approve_at__lte=now)
+        .order_by("auto_approve_at")
+        .values_list("pk", flat=True)[:limit]
+    )
+    approved = 0
+    for pk in ids:
+        approved += assignment_approve(
+            assignment=Assignment(pk=pk), feedback="Approved automatically.", now=now
+        )
+    return approved
