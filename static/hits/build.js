@@ -74,7 +74,7 @@ function init(root) {
     }
     for (const [code, input] of partInputs) {
       const used = c[code - 1] > 0;
-      input.required = used && !preview;
+      input.setAttribute("aria-required", String(used));
       input.closest(".palette-row").classList.toggle("used", used);
     }
     const total = c.reduce((a, b) => a + b, 0);

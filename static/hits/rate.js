@@ -80,7 +80,7 @@ function init(root) {
         saveDraft();
       });
     }
-    if (preview) continue;
+    if (preview) return;
     for (const label of item.querySelectorAll(".star")) {
       label.addEventListener("mouseenter", () => show(i, Number(label.dataset.value)));
       label.addEventListener("mouseleave", () => show(i, ratings[i]));
@@ -94,7 +94,7 @@ function init(root) {
       if (missing.length) {
         e.preventDefault();
         const list = missing.map((i) => i + 1).join(", ");
-        message.textContent = `Rate every model before submitting (missing: model ${list}).`;
+        message.textContent = `Rate every model before submitting (missing: model${missing.length > 1 ? "s" : ""} ${list}).`;
         items[missing[0]].querySelector(".rate-radio")?.focus();
         return;
       }

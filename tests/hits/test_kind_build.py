@@ -233,7 +233,7 @@ def test_template_partial_has_name_inputs_and_a_title_and_variants_differ():
     partial = _render({"class_name": "fish"}, PARTIAL)
     assert "Build a FISH" in partial
     assert partial.count('class="part-input"') == 4
-    assert 'id="build-title"' in partial and "required" in partial
+    assert 'id="build-title"' in partial and 'aria-required="true"' in partial
     concise = _render({"class_name": "fish"}, {**PARTIAL, "instruction_variant": "concise"})
     assert "robot will learn" in partial and "robot will learn" not in concise
 
