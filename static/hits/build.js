@@ -121,14 +121,16 @@ function init(root) {
   }
 
   function restore() {
-    // The wrapper may re-render a refused answer into #hit-answer; else the tab's draft.
-    for (const raw of [answerField?.value, draftKey && sessionStorage.getItem(draftKey)]) {
+    // The submitted answer (shown read-only), a refused answer the wrapper re-rendered
+    // into #hit-answer, else this tab's draft.
+    const saved = document.getElementById("build-saved")?.textContent;
+    for (const raw of [saved, answerField?.value, draftKey && sessionStorage.getItem(draftKey)]) {
       if (!raw) continue;
       try {
         const a = JSON.parse(raw);
         if (!isGrid(a.cells)) continue;
         cells = a.cells.slice();
-        if (typeof a.title === "string" && !preview) title.value = a.title;
+        if (typeof a.title === "string") title.value = a.title;
         if (partial && Array.isArray(a.part_names)) {
           for (const [code, input] of partInputs) input.value = a.part_names[code - 1] || "";
         }

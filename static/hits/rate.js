@@ -51,12 +51,13 @@ function init(root) {
   }
 
   function restore() {
-    for (const raw of [answerField?.value, draftKey && sessionStorage.getItem(draftKey)]) {
+    const saved = document.getElementById("rate-saved")?.textContent;
+    for (const raw of [saved, answerField?.value, draftKey && sessionStorage.getItem(draftKey)]) {
       if (!raw) continue;
       try {
-        const saved = JSON.parse(raw).ratings || {};
+        const given = JSON.parse(raw).ratings || {};
         models.forEach((m, i) => {
-          const v = Number(saved[m.id]);
+          const v = Number(given[m.id]);
           if (Number.isInteger(v) && v >= 1 && v <= 5) {
             ratings[i] = v;
             const radio = items[i].querySelector(`input[value="${v}"]`);

@@ -243,3 +243,16 @@ def test_template_preview_disables_inputs_and_escapes_the_class():
     assert "<img src=x>" not in html
     assert 'data-preview="1"' in html
     assert html.count("disabled") >= 81 + 4 + 1
+
+
+def test_template_shows_a_submitted_answer_read_only():
+    class Done:
+        pk = 3
+        answer = {"cells": grid(red=[0]), "title": "</script><b>x", "part_names": ["", "", "", ""]}
+
+    html = render_to_string(
+        "hits/kinds/build.html",
+        {"payload": HOUSE, "config": FULL, "preview": True, "assignment": Done()},
+    )
+    assert 'id="build-saved"' in html and "</script><b>" not in html
+    assert 'data-draft="hits-draft-3"' in html
