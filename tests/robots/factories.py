@@ -1,0 +1,116 @@
+"""Test data for the imitation platform side: build answers through the ORM, fake sources."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import timedelta
+
+import numpy as np
+from django.contrib.auth import get_user_model
+from django.utils import timezone
+
+from robots.imitation.synthetic import make_demonstrations
+
+
+@dataclass(frozen=True)
+class FakeDemonstration:
+    """Same fields as hits.datasets.Demonstration (the contract in notes/hits_contract)."""
+
+    key: str
+    grid: tuple[int, ...]
+    class_name: str
+    part_names: tuple[str, str, str, str]
+    source: str = "crowd"
+    worker_id: int | None = None
+    campaign_id: int = 1
+
+
+@dataclass(frozen=True)
+class FakeSatisfaction:
+    mean: float
+    normalised: float
+    count: int
+
+
+def rating(mean: float, count: int = 3) -> FakeSatisfaction:
+    return FakeSatisfaction(mean=mean, normalised=(mean - 1) / 4, count=count)
+
+
+def synthetic_demos(n_per_class: int = 12, random_state: int = 1) -> list[FakeDemonstration]:
+    grids, classes, parts = make_demonstrations(n_per_class, random_state=random_state)
+    return [
+        FakeDemonstration(
+            key=f"assignment:{1000 + i}",
+            grid=tuple(int(c) for c in grids[i]),
+            class_name=str(classes[i]),
+            part_names=tuple(str(p) for p in parts[i]),
+        )
+        for i in range(grids.shape[0])
+    ]
+
+
+def grid_from_rows(rows: list[str], top: int = 0, left: int = 0) -> tuple[int, ...]:
+    """A 9 x 9 grid from rows of '.RYGB' drawn at (top, left)."""
+    codes = {".": 0, "R": 1, "Y": 2, "G": 3, "B": 4}
+    g = np.zeros((9, 9), dtype=int)
+    for r, row in enumerate(rows):
+        for c, ch in enumerate(row):
+            g[top + r, left + c] = codes[ch]
+    return tuple(int(v) for v in g.ravel())
+
+
+def _plain_user(username: str):
+    """A user without a usable password (factory users hash one, which is slow)."""
+    user, _ = get_user_model().objects.get_or_create(username=username)
+    return user
+
+
+def build_campaign(*, owner=None, title: str = "Build models", data_source: str = "crowd"):
+    from hits.models import Campaign
+
+    return Campaign.objects.create(
+        kind="build",
+        title=title,
+        status="published",
+        owner_user=owner or _plain_user("requester-r"),
+        assignment_duration=timedelta(minutes=10),
+        lifetime=timedelta(days=3),
+        auto_approval_delay=timedelta(days=1),
+        config={"data_source": data_source, "instruction_variant": "concise", "specified": "full"},
+    )
+
+
+def build_answer(
+    campaign,
+    *,
+    grid,
+    class_name: str,
+    part_names,
+    worker=None,
+    status: str = "approved",
+):
+    """One HIT of ``campaign`` with one assignment in ``status`` answering ``grid``.
+
+    Every HIT is new, so one worker may answer them all (password hashing is slow).
+    """
+    from hits.models import HIT, Assignment
+
+    now = timezone.now()
+    hit = HIT.objects.create(
+        campaign=campaign, payload={"class_name": class_name, "part_names": list(part_names)}
+    )
+    submitted = status in ("submitted", "approved", "rejected")
+    return Assignment.objects.create(
+        hit=hit,
+        worker=worker or _plain_user("builder"),
+        status=status,
+        answer=(
+            {"cells": [int(c) for c in grid], "title": "", "part_names": list(part_names)}
+            if submitted
+            else None
+        ),
+        accepted_at=now - timedelta(minutes=5),
+        deadline=now + timedelta(minutes=5),
+        submitted_at=now if submitted else None,
+        reviewed_at=now if status in ("approved", "rejected") else None,
+    )
