@@ -1,0 +1,13 @@
+"""API routes of the label system, mounted under /api/v1/ (see ``tilegame.api``)."""
+
+from rest_framework.routers import DefaultRouter
+
+from .api import AttributeGroupViewSet, ImageViewSet, LabelRequestViewSet
+
+router = DefaultRouter()
+router.include_root_view = False
+router.register("images", ImageViewSet, basename="tilegame-image")
+router.register("label-requests", LabelRequestViewSet, basename="tilegame-label-request")
+router.register("attribute-groups", AttributeGroupViewSet, basename="tilegame-attribute-group")
+
+urlpatterns = router.urls
