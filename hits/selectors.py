@@ -80,6 +80,7 @@ class CampaignOffer:
     campaign: Campaign
     available: int
     requester: str
+    preview_hit: HIT | None = None
 
 
 def requester_name(campaign: Campaign) -> str:
@@ -178,18 +179,22 @@ def earnings_of(*, worker: Any) -> Earnings:
         rewards=Sum("amount", filter=Q(kind=LedgerEntry.Kind.REWARD)),
         bonuses=Sum("amount", filter=Q(kind=LedgerEntry.Kind.BONUS)),
     )
-    zero = Decimal("0.00")
-    return Earnings(rewards=sums["rewards"] or zero, bonuses=sums["bonuses"] or zero)
+    cent = Decimal("0.01")
+    return Earnings(
+        rewards=Decimal(sums["rewards"] or 0).quantize(cent),
+        bonuses=Decimal(sums["bonuses"] or 0).quantize(cent),
+    )
 
 
 def earnings_by_assignment(*, worker: Any) -> dict[int, Decimal]:
-    return dict(
+    rows = (
         LedgerEntry.objects.filter(worker=worker)
         .order_by()
         .values("assignment")
         .annotate(total=Sum("amount"))
         .values_list("assignment", "total")
     )
+    return {pk: Decimal(total).quantize(Decimal("0.01")) for pk, total in rows}
 
 
 def campaigns_with_progress(queryset: QuerySet[Campaign]) -> QuerySet[Campaign]:

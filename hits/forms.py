@@ -1,0 +1,114 @@
+"""Forms of the worker pages and the requester admin."""
+
+from __future__ import annotations
+
+from decimal import Decimal
+from typing import Any
+
+from django import forms
+from django.core.validators import MaxValueValidator, MinValueValidator
+
+from .kinds import KindValidationError, get_kind, kind_choices
+from .models import Campaign
+from .services.money import MAX_BONUS
+
+
+class QualificationTestForm(forms.Form):
+    """One required radio group per question; fields are named ``q<question id>``."""
+
+    def __init__(self, *args: Any, questions: list, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.questions = questions
+        for q in questions:
+            self.fields[f"q{q.pk}"] = forms.TypedChoiceField(
+                label=q.text,
+                choices=[(i, str(text)) for i, text in enumerate(q.choices)],
+                coerce=int,
+                widget=forms.RadioSelect,
+                error_messages={"required": "Pick an answer."},
+            )
+
+    def choices(self) -> dict[int, int]:
+        return {q.pk: self.cleaned_data[f"q{q.pk}"] for q in self.questions}
+
+
+CAMPAIGN_FORM_FIELDS = [
+    "kind",
+    "title",
+    "description",
+    "instructions",
+    "reward",
+    "assignments_per_hit",
+    "assignment_duration",
+    "lifetime",
+    "auto_approval_delay",
+    "config",
+    "republish_rejected",
+    "spam_min_gold",
+    "spam_max_error_rate",
+]
+
+
+class CampaignAdminForm(forms.ModelForm):
+    """The campaign form of the admin: the kind is a choice of the registered kinds and the
+    config is validated (and cleaned) by that kind."""
+
+    kind = forms.ChoiceField(choices=())
+
+    class Meta:
+        model = Campaign
+        fields = CAMPAIGN_FORM_FIELDS
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.fields["kind"].choices = kind_choices()
+        if self.instance.pk and self.instance.hits.exists():
+            self.fields["kind"].disabled = True
+            self.fields["kind"].help_text = "The kind cannot change once the campaign has HITs."
+
+    def clean(self) -> dict[str, Any]:
+        data = super().clean()
+        kind_name = data.get("kind")
+        if not kind_name:
+            return data
+        config = data.get("config") or {}
+        if not isinstance(config, dict):
+            self.add_error("config", "The config must be a JSON object.")
+            return data
+        try:
+            data["config"] = get_kind(kind_name).validate_config(config)
+        except KindValidationError as exc:
+            for field, message in exc.errors.items():
+                self.add_error("config", f"{field}: {message}")
+        return data
+
+
+class HitUploadForm(forms.Form):
+    file = forms.FileField(
+        help_text=(
+            "CSV: one HIT per row; a column 'payload' holds the payload as JSON, otherwise "
+            "every column is one payload field (JSON values are decoded). Optional columns "
+            "'is_gold' and 'gold_answer' (JSON). JSON: a list of payloads, or of objects "
+            '{"payload": ..., "is_gold": true, "gold_answer": ...}.'
+        )
+    )
+    all_gold = forms.BooleanField(
+        required=False, help_text="Every uploaded row is a gold HIT (rows need a gold_answer)."
+    )
+
+
+class ReasonForm(forms.Form):
+    reason = forms.CharField(
+        widget=forms.Textarea(attrs={"rows": 3}),
+        max_length=500,
+        help_text="Shown to the worker.",
+    )
+
+
+class BonusForm(forms.Form):
+    amount = forms.DecimalField(
+        max_digits=8,
+        decimal_places=2,
+        validators=[MinValueValidator(Decimal("0.01")), MaxValueValidator(MAX_BONUS)],
+    )
+    reason = forms.CharField(max_length=500, help_text="Shown to the worker.")

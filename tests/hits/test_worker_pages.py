@@ -1,0 +1,177 @@
+"""Worker pages: list, preview, accept, task, submit, return, my work -- and the refusals."""
+
+from __future__ import annotations
+
+import json
+from datetime import timedelta
+from decimal import Decimal
+
+import pytest
+from django.contrib.messages import get_messages
+from django.test import Client
+from django.utils import timezone
+
+from hits.models import Assignment, QualificationRequirement
+from hits.services import assignment_approve, worker_block_for_campaign, worker_bonus
+from tests.factories import UserFactory
+from tests.hits.factories import AssignmentFactory, CampaignFactory, HITFactory
+
+pytestmark = pytest.mark.django_db
+S = Assignment.Status
+
+
+@pytest.fixture
+def web(worker) -> Client:
+    client = Client()
+    client.force_login(worker)
+    return client
+
+
+def messages_of(response) -> list[str]:
+    return [str(m) for m in get_messages(response.wsgi_request)]
+
+
+def test_pages_need_a_login():
+    hit = HITFactory()
+    for url in ("/hits/", "/hits/mine/", f"/hits/{hit.pk}/"):
+        response = Client().get(url)
+        assert response.status_code == 302 and "/accounts/login/" in response["Location"]
+
+
+def test_list_groups_hits_by_campaign_with_reward_time_and_count(web):
+    campaign = CampaignFactory(title="Is it even?", reward=Decimal("0.25"))
+    HITFactory.create_batch(3, campaign=campaign)
+    CampaignFactory(title="Draft one", status="draft")
+    page = web.get("/hits/").content.decode()
+    assert "Is it even?" in page and "Draft one" not in page
+    assert "$0.25" in page and "10 min" in page
+    assert '<dd class="hit-available">3</dd>' in page
+
+
+def test_preview_accept_submit_flow(web, worker):
+    hit = HITFactory(payload={"question": "Is the sky blue?"})
+    preview = web.get(f"/hits/{hit.pk}/")
+    body = preview.content.decode()
+    assert preview.status_code == 200
+    assert "Is the sky blue?" in body and 'data-preview="1"' in body
+    assert 'id="hit-submit" class="button" disabled' in body
+    accepted = web.post(f"/hits/{hit.pk}/accept/")
+    assignment = Assignment.objects.get(hit=hit, worker=worker)
+    assert accepted["Location"] == f"/hits/assignments/{assignment.pk}/"
+    task = web.get(accepted["Location"]).content.decode()
+    assert (
+        'data-preview="0"' in task and f'action="/hits/assignments/{assignment.pk}/submit/"' in task
+    )
+    assert 'id="hit-answer"' in task and 'id="hit-return"' in task
+    done = web.post(
+        f"/hits/assignments/{assignment.pk}/submit/", {"answer": json.dumps({"value": "yes"})}
+    )
+    assert done.status_code == 302 and done["Location"] == "/hits/"
+    assert any("Submitted" in m for m in messages_of(done))
+    assignment.refresh_from_db()
+    assert assignment.status == S.SUBMITTED and assignment.answer["value"] == "yes"
+
+
+def test_submit_and_do_another_accepts_the_next_hit(web, worker):
+    campaign = CampaignFactory()
+    first, second = HITFactory(campaign=campaign), HITFactory(campaign=campaign)
+    web.post(f"/hits/campaigns/{campaign.pk}/accept-next/")
+    a = Assignment.objects.get(worker=worker)
+    assert a.hit == first
+    response = web.post(
+        f"/hits/assignments/{a.pk}/submit/", {"answer": '{"value": "no"}', "next": "1"}
+    )
+    b = Assignment.objects.get(worker=worker, hit=second)
+    assert response["Location"] == f"/hits/assignments/{b.pk}/"
+
+
+def test_bad_answer_rerenders_with_the_field_named(web, worker):
+    a = AssignmentFactory(worker=worker)
+    response = web.post(f"/hits/assignments/{a.pk}/submit/", {"answer": '{"value": "maybe"}'})
+    assert response.status_code == 400
+    assert "value: answer yes or no" in response.content.decode()
+    response = web.post(f"/hits/assignments/{a.pk}/submit/", {"answer": "not json"})
+    assert "not valid JSON" in response.content.decode()
+    a.refresh_from_db()
+    assert a.status == S.ACCEPTED
+
+
+def test_return_and_refusals_have_clear_messages(web, worker):
+    a = AssignmentFactory(worker=worker)
+    response = web.post(f"/hits/assignments/{a.pk}/return/")
+    assert any("returned" in m for m in messages_of(response))
+    again = web.post(f"/hits/{a.hit_id}/accept/")
+    assert any("already worked on this HIT" in m for m in messages_of(again))
+
+    full = HITFactory(campaign=CampaignFactory(assignments_per_hit=1))
+    AssignmentFactory(hit=full)
+    assert any(
+        "all the workers it needs" in m for m in messages_of(web.post(f"/hits/{full.pk}/accept/"))
+    )
+
+    paused = HITFactory(campaign=CampaignFactory(status="paused"))
+    assert any("paused" in m for m in messages_of(web.post(f"/hits/{paused.pk}/accept/")))
+
+    ended = HITFactory(campaign=CampaignFactory(expires_at=timezone.now() - timedelta(hours=1)))
+    assert any("has ended" in m for m in messages_of(web.post(f"/hits/{ended.pk}/accept/")))
+
+
+def test_expired_assignment_page_says_so(web, worker):
+    a = AssignmentFactory(worker=worker, accepted_at=timezone.now() - timedelta(hours=1))
+    response = web.get(f"/hits/assignments/{a.pk}/")
+    assert response["Location"] == "/hits/"
+    assert any("Time is up" in m for m in messages_of(response))
+    a.refresh_from_db()
+    assert a.status == S.EXPIRED
+    late = web.post(f"/hits/assignments/{a.pk}/submit/", {"answer": '{"value": "yes"}'})
+    assert any("expired" in m for m in messages_of(late))
+
+
+def test_blocked_worker_sees_nothing_of_that_requester_and_cannot_accept(web, worker):
+    campaign = CampaignFactory(title="Blocked requester")
+    hit = HITFactory(campaign=campaign)
+    open_elsewhere = CampaignFactory(title="Other requester")
+    HITFactory(campaign=open_elsewhere)
+    worker_block_for_campaign(campaign=campaign, worker=worker, reason="spam")
+    page = web.get("/hits/").content.decode()
+    assert "Blocked requester" not in page and "Other requester" in page
+    response = web.post(f"/hits/{hit.pk}/accept/")
+    assert any("does not accept your work" in m for m in messages_of(response))
+    assert any("does not accept" in m for m in messages_of(web.get(f"/hits/{hit.pk}/")))
+    assert not Assignment.objects.filter(worker=worker).exists()
+
+
+def test_unqualified_worker_does_not_see_the_campaign(web, worker):
+    campaign = CampaignFactory(title="Experts only")
+    hit = HITFactory(campaign=campaign)
+    QualificationRequirement.objects.create(
+        campaign=campaign, system="approved_count", comparator=">=", value=5
+    )
+    page = web.get("/hits/").content.decode()
+    assert "Experts only" not in page.split("not qualified for yet")[0]
+    assert "number of approved HITs must be at least 5" in page
+    response = web.post(f"/hits/{hit.pk}/accept/")
+    assert any("not qualified" in m for m in messages_of(response))
+
+
+def test_someone_elses_assignment_is_404(web):
+    other = AssignmentFactory(worker=UserFactory(username="bob"))
+    assert web.get(f"/hits/assignments/{other.pk}/").status_code == 404
+    assert web.post(f"/hits/assignments/{other.pk}/submit/", {"answer": "{}"}).status_code == 404
+    assert web.post(f"/hits/assignments/{other.pk}/return/").status_code == 404
+    other.refresh_from_db()
+    assert other.status == S.ACCEPTED
+
+
+def test_my_work_shows_statuses_and_earnings(web, worker):
+    approved = AssignmentFactory(
+        worker=worker, status=S.SUBMITTED, answer={"value": "yes"}, submitted_at=timezone.now()
+    )
+    assignment_approve(assignment=approved)
+    worker_bonus(assignment=approved, amount=Decimal("0.50"), reason="great")
+    AssignmentFactory(worker=worker)
+    page = web.get("/hits/mine/").content.decode()
+    assert 'id="earnings-total">$0.60<' in page  # 0.10 reward + 0.50 bonus
+    assert "approved" in page and "accepted" in page
+    profile = web.get("/accounts/profile/").content.decode()
+    assert "Work record" in profile and 'id="record-earnings">$0.60<' in profile
