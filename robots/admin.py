@@ -150,6 +150,8 @@ class GoalModelVersionAdmin(admin.ModelAdmin):
         version.refresh_from_db(fields=["status", "error"])
         level = messages.ERROR if version.status == GoalModelVersion.Status.FAILED else None
         text = f"Goal model v{version.version}: {version.status}."
+        if version.status == GoalModelVersion.Status.TRAINING:
+            text = f"Goal model v{version.version} is training; until it is stored the newest ready version serves."
         if version.error:
             text += f" {version.error}"
         self.message_user(request, text, level or messages.SUCCESS)
