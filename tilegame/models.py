@@ -432,3 +432,4 @@ __all__ = [
     "RateEstimate",
     "WebhookDelivery",
 ]
+from .game_models import *  # noqa: E402,F401,F403  (game models live in game_models.py)
