@@ -13,8 +13,10 @@ TEMPLATES_DIR = Path(__file__).parent / "templates"
 
 @pytest.fixture(autouse=True)
 def _yesno_kind(settings):
-    """Register the yes/no kind and make its template findable."""
+    """Register the yes/no kind and make its template findable; hash test passwords fast
+    (factories create many users)."""
     ensure_registered()
+    settings.PASSWORD_HASHERS = ["django.contrib.auth.hashers.MD5PasswordHasher"]
     templates = [dict(t) for t in settings.TEMPLATES]
     templates[0]["DIRS"] = [*templates[0]["DIRS"], TEMPLATES_DIR]
     settings.TEMPLATES = templates
