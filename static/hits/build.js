@@ -200,7 +200,12 @@ function init(root) {
     say("Grid cleared.");
     render();
   });
-  for (const input of [title, ...partInputs.values()]) input.addEventListener("input", saveDraft);
+  for (const input of [title, ...partInputs.values()]) {
+    input.addEventListener("input", () => {
+      say("");
+      saveDraft();
+    });
+  }
 
   if (form && answerField) {
     form.addEventListener("submit", (e) => {
@@ -215,4 +220,5 @@ function init(root) {
       answerField.value = JSON.stringify(a);
     });
   }
+  root.dataset.ready = "1"; // the page is interactive (tests wait for it)
 }

@@ -102,4 +102,5 @@ function init(root) {
       answerField.value = JSON.stringify(answer());
     });
   }
+  root.dataset.ready = "1"; // the page is interactive (tests wait for it)
 }
