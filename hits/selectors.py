@@ -207,6 +207,7 @@ def campaigns_with_progress(queryset: QuerySet[Campaign]) -> QuerySet[Campaign]:
 
     return queryset.annotate(
         n_hits=Count("hits", filter=regular, distinct=True),
+        n_gold=Count("hits", filter=Q(hits__is_gold=True), distinct=True),
         n_approved=count(S.APPROVED),
         n_submitted=count(S.SUBMITTED),
         n_accepted=count(S.ACCEPTED),
