@@ -33,6 +33,16 @@ WEBHOOK_MAX_RETRIES = 8
     ignore_result=True,
 )
 def webhook_deliver(self, delivery_id: int) -> None:
+    if self.request.is_eager and self.app.conf.task_eager_propagates:
+        # Eager mode without a broker (the embedded default): Celery would raise its Retry
+        # to the caller instead of scheduling it, so try the attempts now, without waiting.
+        for attempt in range(self.max_retries + 1):
+            try:
+                delivery_attempt(delivery_id=delivery_id, final=attempt >= self.max_retries)
+                return
+            except WebhookTransientError:
+                continue
+        return
     delivery_attempt(delivery_id=delivery_id, final=self.request.retries >= self.max_retries)
 
 

@@ -7,7 +7,6 @@ import itertools
 
 from PIL import Image as PILImage
 
-from tests.factories import UserFactory
 from tilegame import services
 from tilegame.models import AttributeGroup, GameSession, Label
 
@@ -75,9 +74,18 @@ def ground_truth(group: AttributeGroup, attribute: str, owner=None) -> Label:
 _seeds = itertools.count(1000)
 
 
-def game_session(group: AttributeGroup, player=None) -> GameSession:
-    player = player or UserFactory()
-    return GameSession.objects.create(player=player, attribute_group=group, seed=next(_seeds))
+def player(username: str | None = None):
+    """A player without a usable password (hashing one costs ~0.3 s per user)."""
+    from django.contrib.auth import get_user_model
+
+    name = username or f"player{next(_seeds)}"
+    user, _ = get_user_model().objects.get_or_create(username=name)
+    return user
+
+
+def game_session(group: AttributeGroup, player_=None) -> GameSession:
+    player_ = player_ or player()
+    return GameSession.objects.create(player=player_, attribute_group=group, seed=next(_seeds))
 
 
 def record(label: Label, attribute_name: str, session: GameSession, key: str | None = None):
