@@ -29,7 +29,6 @@ class GoalModelVersionAdmin(admin.ModelAdmin):
         "all_four_accuracy",
         "missing_accuracy",
         "campaigns",
-        "created_at",
         "trained_at",
     )
     list_filter = ("status", "source")

@@ -50,6 +50,7 @@ __all__ = [
     "goal_infer",
     "goal_model_train",
     "goal_model_training_request",
+    "goal_model_version_fail",
     "goal_model_version_train",
 ]
 
@@ -182,7 +183,8 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
                 error="",
                 trained_at=timezone.now(),
             )
-    return GoalModelVersion.objects.defer("parameters").get(pk=version.pk)
+    # None if someone deleted the version meanwhile (the admin may)
+    return GoalModelVersion.objects.defer("parameters").filter(pk=version.pk).first()
 
 
 def goal_model_train(
@@ -212,7 +214,8 @@ def goal_model_train(
         requested_by=requested_by if getattr(requested_by, "pk", None) else None,
     )
     trained = goal_model_version_train(version_id=version.pk)
-    assert trained is not None
+    if trained is None:
+        raise TrainingDataError(f"goal model v{version.version} was deleted while training")
     if trained.status == GoalModelVersion.Status.FAILED:
         raise TrainingDataError(trained.error)
     return trained
