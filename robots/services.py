@@ -21,6 +21,7 @@ from datetime import timedelta
 from typing import Any
 
 import numpy as np
+from celery.exceptions import SoftTimeLimitExceeded
 from django.conf import settings
 from django.db import DatabaseError, IntegrityError, transaction
 from django.db.models import Max
@@ -151,7 +152,8 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
     """Train and store one version; a version no longer ``training`` is left alone.
 
     Too few demonstrations mark the version ``failed`` with the reason (returned, not
-    raised). Database errors propagate untouched so the task can retry; any other error
+    raised). Database errors and soft time limits propagate untouched (the task retries
+    or records the timeout); any other error
     marks the version failed and propagates.
     """
     version = GoalModelVersion.objects.defer("parameters").filter(pk=version_id).first()
@@ -164,8 +166,8 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         parameters = model.to_dict()
     except TrainingDataError as exc:
         goal_model_version_fail(version_id=version.pk, error=str(exc))
-    except DatabaseError:
-        raise
+    except (DatabaseError, SoftTimeLimitExceeded):
+        raise  # retried, or recorded as a timeout, by the task
     except Exception as exc:
         logger.exception("goal model v%s failed to train", version.version)
         goal_model_version_fail(version_id=version.pk, error=f"{type(exc).__name__}: {exc}")

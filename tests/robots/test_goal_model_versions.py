@@ -236,3 +236,18 @@ def test_fake_demonstrations_follow_the_hits_contract():
     real = {f.name for f in datasets.Demonstration.__dataclass_fields__.values()}
     fake = set(FakeDemonstration.__dataclass_fields__)
     assert fake <= real  # the real one may carry more (e.g. the worker's title)
+
+
+def test_a_training_that_hits_the_soft_time_limit_is_marked_failed(demos, monkeypatch):
+    from celery.exceptions import SoftTimeLimitExceeded
+
+    def slow(data, **kwargs):
+        raise SoftTimeLimitExceeded()
+
+    monkeypatch.setattr(services, "fit_and_evaluate", slow)
+    version = GoalModelVersion.objects.create(version=1)
+    goal_model_train_task.delay(version_id=version.pk)
+    version.refresh_from_db()
+    assert version.status == "failed" and version.error.startswith("timed out after")
+    assert goal_model_train_task.acks_late is True
+    assert goal_model_train_task.soft_time_limit < goal_model_train_task.time_limit
