@@ -153,8 +153,7 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
 
     Too few demonstrations mark the version ``failed`` with the reason (returned, not
     raised). Database errors and soft time limits propagate untouched (the task retries
-    or records the timeout); any other error
-    marks the version failed and propagates.
+    or records the timeout); any other error marks the version failed and propagates.
     """
     version = GoalModelVersion.objects.defer("parameters").filter(pk=version_id).first()
     if version is None or version.status != GoalModelVersion.Status.TRAINING:
