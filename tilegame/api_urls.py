@@ -11,3 +11,7 @@ router.register("label-requests", LabelRequestViewSet, basename="tilegame-label-
 router.register("attribute-groups", AttributeGroupViewSet, basename="tilegame-attribute-group")
 
 urlpatterns = router.urls
+
+from django.urls import include, path  # noqa: E402  (the game API lives in tilegame.game)
+
+urlpatterns += [path("game/", include("tilegame.game.api_urls"))]
