@@ -9,7 +9,7 @@ from django import forms
 from django.core.validators import MaxValueValidator, MinValueValidator
 
 from .kinds import KindValidationError, get_kind, kind_choices
-from .models import Campaign
+from .models import Campaign, QualificationQuestion
 from .services.money import MAX_BONUS
 
 
@@ -112,3 +112,27 @@ class BonusForm(forms.Form):
         validators=[MinValueValidator(Decimal("0.01")), MaxValueValidator(MAX_BONUS)],
     )
     reason = forms.CharField(max_length=500, help_text="Shown to the worker.")
+
+
+class QualificationQuestionForm(forms.ModelForm):
+    """A multiple-choice question: a list of at least two options, the right one indexed."""
+
+    class Meta:
+        model = QualificationQuestion
+        fields = ["order", "text", "choices", "correct_choice"]
+
+    def clean(self) -> dict[str, Any]:
+        data = super().clean()
+        choices = data.get("choices")
+        if choices is not None:
+            if (
+                not isinstance(choices, list)
+                or len(choices) < 2
+                or not all(isinstance(c, str) and c.strip() for c in choices)
+            ):
+                self.add_error("choices", 'Give at least two options as a JSON list: ["a", "b"].')
+            elif data.get("correct_choice") is not None and data["correct_choice"] >= len(choices):
+                self.add_error(
+                    "correct_choice", f"Must be 0..{len(choices) - 1} (an index into the choices)."
+                )
+        return data

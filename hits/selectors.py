@@ -235,12 +235,17 @@ def campaigns_of_client(*, client: Any) -> QuerySet[Campaign]:
     return Campaign.objects.filter(owner_client=client)
 
 
-def campaigns_of_requester(*, user: Any) -> QuerySet[Campaign]:
-    """What a requester manages in the admin: their campaigns and their robots' campaigns
-    (a superuser sees everything)."""
+def owned_by_requester(user: Any, prefix: str = "") -> Q:
+    """What a requester manages in the admin: rows of their campaigns and of their robots'
+    campaigns (``prefix`` is the path to the owner fields, e.g. ``"hit__campaign__"``); a
+    superuser sees everything."""
     if user.is_superuser:
-        return Campaign.objects.all()
-    return Campaign.objects.filter(Q(owner_user=user) | Q(owner_client__owner=user))
+        return Q()
+    return Q(**{f"{prefix}owner_user": user}) | Q(**{f"{prefix}owner_client__owner": user})
+
+
+def campaigns_of_requester(*, user: Any) -> QuerySet[Campaign]:
+    return Campaign.objects.filter(owned_by_requester(user))
 
 
 def approved_answers(*, campaign: Campaign) -> QuerySet[Assignment]:

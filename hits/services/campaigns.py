@@ -54,16 +54,22 @@ def kind_config_clean(*, kind_name: str, config: Any) -> dict[str, Any]:
 
 
 def hit_items_clean(
-    *, kind_name: str, config: dict[str, Any], items: list[HitItem], label: str = "payloads"
+    *,
+    kind_name: str,
+    config: dict[str, Any],
+    items: list[HitItem],
+    label: str = "payloads",
+    first_index: int = 0,
 ) -> list[HitItem]:
-    """Validate every item with the kind; all errors at once, named ``<label>[i].<field>``.
+    """Validate every item with the kind; all errors at once, named ``<label>[i].<field>``
+    (``i`` counts from ``first_index``; uploads count rows from 1).
 
     Gold answers are validated like workers' answers, under ``<label>[i].gold_answer``.
     """
     kind = get_kind(kind_name)
     cleaned: list[HitItem] = []
     errors: dict[str, Any] = {}
-    for i, item in enumerate(items):
+    for i, item in enumerate(items, start=first_index):
         try:
             payload = kind.validate_payload(item.payload, config)
         except KindValidationError as exc:
@@ -90,12 +96,18 @@ def hit_items_clean(
 
 
 @transaction.atomic
-def hits_add(*, campaign: Campaign, items: list[HitItem], label: str = "payloads") -> list[HIT]:
+def hits_add(
+    *, campaign: Campaign, items: list[HitItem], label: str = "payloads", first_index: int = 0
+) -> list[HIT]:
     """Add HITs to a campaign: every item validated first, then all created or none."""
     if campaign.status == Campaign.Status.FINISHED:
         raise CampaignStateError("a finished campaign takes no new HITs")
     cleaned = hit_items_clean(
-        kind_name=campaign.kind, config=campaign.config, items=items, label=label
+        kind_name=campaign.kind,
+        config=campaign.config,
+        items=items,
+        label=label,
+        first_index=first_index,
     )
     return HIT.objects.bulk_create(
         [

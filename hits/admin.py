@@ -1,0 +1,427 @@
+"""The requester's workplace for campaigns (Django admin).
+
+A requester sees and manages only their own campaigns and those of their robot clients
+(superusers see everything). Campaigns: kind-specific config validated by the kind,
+qualification requirements inline, bulk HIT upload (CSV/JSON, all-or-nothing), publish /
+pause / finish on many rows, a progress column, CSV/JSON result exports. Review of
+assignments (approve, reject with a reason, bonus, block) lives in :mod:`hits.admin_review`.
+"""
+
+from __future__ import annotations
+
+import json
+
+from django.contrib import admin, messages
+from django.db.models import Q
+from django.http import HttpRequest, HttpResponse
+from django.shortcuts import get_object_or_404, redirect
+from django.template.response import TemplateResponse
+from django.urls import path, reverse
+from django.utils.html import format_html
+
+from .exports import export_csv, export_json
+from .forms import CampaignAdminForm, HitUploadForm, QualificationQuestionForm
+from .kinds import KindValidationError, get_kind, kind_choices
+from .models import (
+    HIT,
+    Assignment,
+    Campaign,
+    LedgerEntry,
+    QualificationQuestion,
+    QualificationRequirement,
+    QualificationScore,
+    QualificationType,
+    WorkerBlock,
+)
+from .selectors import campaigns_with_progress, progress_of
+from .selectors import owned_by_requester as owned_filter
+from .services import (
+    CampaignStateError,
+    campaign_finish,
+    campaign_pause,
+    campaign_publish,
+    hits_add,
+    qualification_score_grant,
+)
+from .uploads import UploadError, parse_upload
+
+
+class QualificationRequirementInline(admin.TabularInline):
+    model = QualificationRequirement
+    extra = 0
+    fields = ("system", "qualification_type", "comparator", "value")
+
+    def formfield_for_foreignkey(self, db_field, request, **kwargs):
+        if db_field.name == "qualification_type":
+            kwargs["queryset"] = QualificationType.objects.filter(
+                owned_filter(request.user), is_active=True
+            )
+        return super().formfield_for_foreignkey(db_field, request, **kwargs)
+
+
+def _config_help() -> str:
+    lines = []
+    for name, label in kind_choices():
+        try:
+            default = get_kind(name).validate_config({})
+        except KindValidationError:
+            continue
+        lines.append(f"{label} ({name}): {json.dumps(default)}")
+    return "Kind-specific settings as JSON, checked by the kind. Defaults: " + "; ".join(lines)
+
+
+@admin.register(Campaign)
+class CampaignAdmin(admin.ModelAdmin):
+    form = CampaignAdminForm
+    list_display = (
+        "title",
+        "kind",
+        "status",
+        "owner_name",
+        "reward",
+        "assignments_per_hit",
+        "progress",
+        "created_at",
+    )
+    list_filter = ("status", "kind")
+    search_fields = ("title", "description")
+    readonly_fields = (
+        "status",
+        "owner_name",
+        "progress",
+        "tools",
+        "created_at",
+        "published_at",
+        "expires_at",
+    )
+    inlines = [QualificationRequirementInline]
+    actions = ["publish", "pause", "finish", "export_results_csv", "export_results_json"]
+    fieldsets = (
+        (None, {"fields": ("kind", "title", "description", "instructions", "config")}),
+        (
+            "Batch",
+            {
+                "fields": (
+                    "reward",
+                    "assignments_per_hit",
+                    "assignment_duration",
+                    "lifetime",
+                    "auto_approval_delay",
+                    "republish_rejected",
+                )
+            },
+        ),
+        ("Quality control", {"fields": ("spam_min_gold", "spam_max_error_rate")}),
+        (
+            "State",
+            {
+                "fields": (
+                    "status",
+                    "owner_name",
+                    "progress",
+                    "tools",
+                    "created_at",
+                    "published_at",
+                    "expires_at",
+                )
+            },
+        ),
+    )
+
+    def get_queryset(self, request):
+        qs = super().get_queryset(request).filter(owned_filter(request.user))
+        return campaigns_with_progress(qs.select_related("owner_user", "owner_client"))
+
+    def get_form(self, request, obj=None, change=False, **kwargs):
+        form = super().get_form(request, obj, change, **kwargs)
+        if "config" in form.base_fields:
+            form.base_fields["config"].help_text = _config_help()
+        return form
+
+    def save_model(self, request, obj: Campaign, form, change: bool) -> None:
+        if not change and obj.owner_user_id is None and obj.owner_client_id is None:
+            obj.owner_user = request.user
+        super().save_model(request, obj, form, change)
+
+    @admin.display(description="owner")
+    def owner_name(self, obj: Campaign) -> str:
+        if obj.owner_client_id:
+            return f"robot {obj.owner_client}"
+        return str(obj.owner_user) if obj.owner_user_id else "—"
+
+    @admin.display(description="progress (approved · to review / needed)")
+    def progress(self, obj: Campaign) -> str:
+        if obj.pk is None:
+            return "—"
+        p = progress_of(obj)
+        return f"{p['approved']} · {p['submitted']} / {p['needed']}"
+
+    @admin.display(description="HITs and review")
+    def tools(self, obj: Campaign) -> str:
+        if obj.pk is None:
+            return "Save the campaign, then upload its HITs."
+        return format_html(
+            '<a href="{}">Upload HITs (CSV/JSON)</a> · <a href="{}">{} HITs</a> · '
+            '<a href="{}">Review submitted work</a>',
+            reverse("admin:hits_campaign_upload", args=[obj.pk]),
+            reverse("admin:hits_hit_changelist") + f"?campaign__id__exact={obj.pk}",
+            obj.hits.count(),
+            reverse("admin:hits_assignment_changelist")
+            + f"?hit__campaign__id__exact={obj.pk}&status__exact=submitted",
+        )
+
+    # -- state actions ----------------------------------------------------------------
+
+    def _transition(self, request, queryset, service, verb: str) -> None:
+        done, problems = 0, []
+        for campaign in queryset:
+            try:
+                done += bool(service(campaign=campaign))
+            except CampaignStateError as exc:
+                problems.append(str(exc))
+        self.message_user(request, f"{verb} {done} campaign(s).", messages.SUCCESS)
+        for problem in problems:
+            self.message_user(request, f"Not {verb.lower()}: {problem}.", messages.ERROR)
+
+    @admin.action(description="Publish (or resume) selected campaigns")
+    def publish(self, request, queryset) -> None:
+        self._transition(request, queryset, campaign_publish, "Published")
+
+    @admin.action(description="Pause selected campaigns")
+    def pause(self, request, queryset) -> None:
+        self._transition(request, queryset, campaign_pause, "Paused")
+
+    @admin.action(description="Finish selected campaigns (for good)")
+    def finish(self, request, queryset) -> None:
+        self._transition(request, queryset, campaign_finish, "Finished")
+
+    @admin.action(description="Export results as CSV")
+    def export_results_csv(self, request, queryset) -> HttpResponse:
+        return export_csv(Assignment.objects.filter(hit__campaign__in=queryset))
+
+    @admin.action(description="Export results as JSON")
+    def export_results_json(self, request, queryset) -> HttpResponse:
+        return export_json(Assignment.objects.filter(hit__campaign__in=queryset))
+
+    # -- bulk upload ------------------------------------------------------------------
+
+    def get_urls(self):
+        return [
+            path(
+                "<int:campaign_id>/upload/",
+                self.admin_site.admin_view(self.upload_view),
+                name="hits_campaign_upload",
+            ),
+            *super().get_urls(),
+        ]
+
+    def upload_view(self, request: HttpRequest, campaign_id: int) -> HttpResponse:
+        campaign = get_object_or_404(self.get_queryset(request), pk=campaign_id)
+        if not self.has_change_permission(request, campaign):
+            return redirect("admin:index")
+        form = HitUploadForm(request.POST or None, request.FILES or None)
+        errors: list[str] = []
+        if request.method == "POST" and form.is_valid():
+            upload = form.cleaned_data["file"]
+            try:
+                items = parse_upload(
+                    name=upload.name, data=upload.read(), all_gold=form.cleaned_data["all_gold"]
+                )
+                created = hits_add(campaign=campaign, items=items, label="row", first_index=1)
+            except UploadError as exc:
+                errors = [str(exc)]
+            except KindValidationError as exc:
+                errors = [f"{field}: {message}" for field, message in exc.errors.items()]
+            except CampaignStateError as exc:
+                errors = [str(exc)]
+            else:
+                gold = sum(h.is_gold for h in created)
+                self.message_user(
+                    request,
+                    f"Uploaded {len(created)} HIT(s) to “{campaign.title}”"
+                    + (f", {gold} of them gold" if gold else "")
+                    + ".",
+                    messages.SUCCESS,
+                )
+                return redirect("admin:hits_campaign_change", campaign.pk)
+        context = {
+            **self.admin_site.each_context(request),
+            "opts": self.model._meta,
+            "title": f"Upload HITs to “{campaign.title}”",
+            "campaign": campaign,
+            "form": form,
+            "errors": errors,
+            "kind": get_kind(campaign.kind),
+        }
+        return TemplateResponse(request, "hits/admin/upload.html", context)
+
+
+@admin.register(HIT)
+class HITAdmin(admin.ModelAdmin):
+    """HITs are created by upload or the API; here they can be looked at and counted."""
+
+    list_display = (
+        "id",
+        "campaign",
+        "is_gold",
+        "payload_text",
+        "assignment_counts",
+        "mturk_hit_id",
+    )
+    list_filter = ("is_gold", "campaign__status")
+    search_fields = ("campaign__title", "mturk_hit_id")
+    readonly_fields = (
+        "campaign",
+        "payload",
+        "is_gold",
+        "gold_answer",
+        "mturk_hit_id",
+        "created_at",
+    )
+
+    def get_queryset(self, request):
+        return (
+            super()
+            .get_queryset(request)
+            .filter(owned_filter(request.user, "campaign__"))
+            .select_related("campaign")
+        )
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False
+
+    @admin.display(description="payload")
+    def payload_text(self, obj: HIT) -> str:
+        text = json.dumps(obj.payload, ensure_ascii=False)
+        return text if len(text) <= 80 else text[:77] + "..."
+
+    @admin.display(description="assignments (live / all)")
+    def assignment_counts(self, obj: HIT) -> str:
+        statuses = list(obj.assignments.values_list("status", flat=True))
+        live = sum(s not in ("returned", "expired") for s in statuses)
+        return f"{live} / {len(statuses)}"
+
+
+class QualificationQuestionInline(admin.StackedInline):
+    model = QualificationQuestion
+    form = QualificationQuestionForm
+    extra = 1
+    fields = ("order", "text", "choices", "correct_choice")
+
+
+@admin.register(QualificationType)
+class QualificationTypeAdmin(admin.ModelAdmin):
+    list_display = ("name", "pass_mark", "retake_delay", "is_active", "question_count", "passed")
+    list_filter = ("is_active",)
+    search_fields = ("name",)
+    fields = ("name", "description", "pass_mark", "retake_delay", "is_active")
+    inlines = [QualificationQuestionInline]
+
+    def get_queryset(self, request):
+        return super().get_queryset(request).filter(owned_filter(request.user))
+
+    def save_model(self, request, obj: QualificationType, form, change: bool) -> None:
+        if not change and obj.owner_user_id is None and obj.owner_client_id is None:
+            obj.owner_user = request.user
+        super().save_model(request, obj, form, change)
+
+    @admin.display(description="questions")
+    def question_count(self, obj: QualificationType) -> int:
+        return obj.questions.count()
+
+    @admin.display(description="workers passed")
+    def passed(self, obj: QualificationType) -> int:
+        return obj.scores.filter(passed=True).count()
+
+
+@admin.register(QualificationScore)
+class QualificationScoreAdmin(admin.ModelAdmin):
+    list_display = ("worker", "qualification_type", "score", "passed", "attempts", "taken_at")
+    list_filter = ("passed", "qualification_type")
+    search_fields = ("worker__username",)
+    fields = ("qualification_type", "worker", "score", "passed", "attempts", "taken_at")
+    readonly_fields = ("passed", "attempts", "taken_at")
+    autocomplete_fields = ()
+    raw_id_fields = ("worker",)
+
+    def get_queryset(self, request):
+        return (
+            super()
+            .get_queryset(request)
+            .filter(owned_filter(request.user, "qualification_type__"))
+            .select_related("worker", "qualification_type")
+        )
+
+    def formfield_for_foreignkey(self, db_field, request, **kwargs):
+        if db_field.name == "qualification_type":
+            kwargs["queryset"] = QualificationType.objects.filter(owned_filter(request.user))
+        return super().formfield_for_foreignkey(db_field, request, **kwargs)
+
+    def save_model(self, request, obj: QualificationScore, form, change: bool) -> None:
+        """A requester grants a score by hand; 'passed' follows the pass mark."""
+        granted = qualification_score_grant(
+            qualification_type=obj.qualification_type, worker=obj.worker, score=obj.score
+        )
+        obj.pk, obj.passed, obj.taken_at = granted.pk, granted.passed, granted.taken_at
+
+
+@admin.register(WorkerBlock)
+class WorkerBlockAdmin(admin.ModelAdmin):
+    """Blocks made by the requester or their robots; deleting one unblocks the worker."""
+
+    list_display = ("worker", "requester", "reason", "created_at")
+    search_fields = ("worker__username", "reason")
+    readonly_fields = ("worker", "requester_user", "requester_client", "reason", "created_at")
+
+    def get_queryset(self, request):
+        qs = (
+            super()
+            .get_queryset(request)
+            .select_related("worker", "requester_user", "requester_client")
+        )
+        if request.user.is_superuser:
+            return qs
+        return qs.filter(Q(requester_user=request.user) | Q(requester_client__owner=request.user))
+
+    def has_add_permission(self, request) -> bool:
+        return False  # block from the assignment review (action "Block the workers")
+
+    @admin.display(description="blocked by")
+    def requester(self, obj: WorkerBlock) -> str:
+        return (
+            f"robot {obj.requester_client}" if obj.requester_client_id else str(obj.requester_user)
+        )
+
+
+@admin.register(LedgerEntry)
+class LedgerEntryAdmin(admin.ModelAdmin):
+    """What the platform owes workers for the requester's campaigns (read-only)."""
+
+    list_display = ("created", "worker", "kind", "amount", "campaign", "assignment_id", "reason")
+    list_filter = ("kind",)
+    search_fields = ("worker__username", "reason")
+    date_hierarchy = "created"
+
+    def get_queryset(self, request):
+        return (
+            super()
+            .get_queryset(request)
+            .filter(owned_filter(request.user, "campaign__"))
+            .select_related("worker", "campaign")
+        )
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False
+
+    def has_delete_permission(self, request, obj=None) -> bool:
+        return False
+
+
+# The review of assignments registers itself.
+from . import admin_review  # noqa: E402,F401
