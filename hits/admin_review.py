@@ -74,9 +74,9 @@ class AssignmentAdmin(admin.ModelAdmin):
     search_fields = ("worker__username", "hit__campaign__title")
     list_per_page = 50
     actions = [
-        "approve",
-        "reject",
-        "bonus",
+        "approve_selected",
+        "reject_selected",
+        "bonus_selected",
         "block_workers",
         "export_selected_csv",
         "export_selected_json",
@@ -171,7 +171,7 @@ class AssignmentAdmin(admin.ModelAdmin):
         return TemplateResponse(request, "hits/admin/action_form.html", context)
 
     @admin.action(description="Approve selected submitted assignments (pays the reward)")
-    def approve(self, request, queryset) -> None:
+    def approve_selected(self, request, queryset) -> None:
         done = sum(assignment_approve(assignment=a) for a in queryset)
         skipped = queryset.count() - done
         self.message_user(
@@ -182,7 +182,7 @@ class AssignmentAdmin(admin.ModelAdmin):
         )
 
     @admin.action(description="Reject selected submitted assignments (with a reason)")
-    def reject(self, request, queryset) -> HttpResponse | None:
+    def reject_selected(self, request, queryset) -> HttpResponse | None:
         form = ReasonForm(request.POST if "apply" in request.POST else None)
         if form.is_bound and form.is_valid():
             reason = form.cleaned_data["reason"]
@@ -198,14 +198,14 @@ class AssignmentAdmin(admin.ModelAdmin):
         return self._intermediate(
             request,
             queryset,
-            action="reject",
+            action="reject_selected",
             title="Reject assignments",
             form=form,
             intro="The workers see this reason. Only submitted assignments are rejected.",
         )
 
     @admin.action(description="Pay a bonus for selected assignments")
-    def bonus(self, request, queryset) -> HttpResponse | None:
+    def bonus_selected(self, request, queryset) -> HttpResponse | None:
         form = BonusForm(request.POST if "apply" in request.POST else None)
         if form.is_bound and form.is_valid():
             paid, problems = 0, []
@@ -226,7 +226,7 @@ class AssignmentAdmin(admin.ModelAdmin):
         return self._intermediate(
             request,
             queryset,
-            action="bonus",
+            action="bonus_selected",
             title="Pay a bonus",
             form=form,
             intro="Each selected assignment's worker gets this amount in their ledger.",

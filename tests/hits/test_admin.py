@@ -162,7 +162,7 @@ def test_review_list_renders_answers_and_approve_pays(desk, requester):
     subs = submitted_for(campaign, 3)
     page = desk.get(CHANGELIST + "?status__exact=submitted").content.decode()
     assert page.count('<strong class="yesno-answer">yes</strong>') == 3
-    response = action(desk, CHANGELIST, "approve", subs[:2], index=0)
+    response = action(desk, CHANGELIST, "approve_selected", subs[:2], index=0)
     assert response.status_code == 302
     assert set(Assignment.objects.filter(status=S.APPROVED).values_list("pk", flat=True)) == {
         subs[0].pk,
@@ -173,12 +173,12 @@ def test_review_list_renders_answers_and_approve_pays(desk, requester):
 
 def test_reject_needs_a_reason_through_an_intermediate_form(desk, requester):
     subs = submitted_for(CampaignFactory(owner_user=requester), 2)
-    form = action(desk, CHANGELIST, "reject", subs, index=0)
+    form = action(desk, CHANGELIST, "reject_selected", subs, index=0)
     assert form.status_code == 200 and 'name="reason"' in form.content.decode()
     assert not Assignment.objects.filter(status=S.REJECTED).exists()
-    empty = action(desk, CHANGELIST, "reject", subs, apply="Apply", reason="")
+    empty = action(desk, CHANGELIST, "reject_selected", subs, apply="Apply", reason="")
     assert empty.status_code == 200  # the form again, with its error
-    done = action(desk, CHANGELIST, "reject", subs, apply="Apply", reason="Answers at random")
+    done = action(desk, CHANGELIST, "reject_selected", subs, apply="Apply", reason="Answers at random")
     assert done.status_code == 302
     assert set(Assignment.objects.values_list("status", "feedback")) == {
         (S.REJECTED, "Answers at random")
@@ -187,11 +187,11 @@ def test_reject_needs_a_reason_through_an_intermediate_form(desk, requester):
 
 def test_bonus_through_an_intermediate_form(desk, requester):
     subs = submitted_for(CampaignFactory(owner_user=requester), 2)
-    form = action(desk, CHANGELIST, "bonus", subs, index=0)
+    form = action(desk, CHANGELIST, "bonus_selected", subs, index=0)
     assert 'name="amount"' in form.content.decode()
-    bad = action(desk, CHANGELIST, "bonus", subs, apply="Apply", amount="-1", reason="x")
+    bad = action(desk, CHANGELIST, "bonus_selected", subs, apply="Apply", amount="-1", reason="x")
     assert bad.status_code == 200 and not LedgerEntry.objects.exists()
-    action(desk, CHANGELIST, "bonus", subs, apply="Apply", amount="0.75", reason="Thorough")
+    action(desk, CHANGELIST, "bonus_selected", subs, apply="Apply", amount="0.75", reason="Thorough")
     bonuses = LedgerEntry.objects.filter(kind="bonus")
     assert sorted(bonuses.values_list("worker", flat=True)) == sorted(s.worker_id for s in subs)
     assert {b.amount for b in bonuses} == {Decimal("0.75")}
@@ -272,7 +272,7 @@ def test_workers_and_other_requesters_are_refused(worker, other_requester, reque
         stranger.post(f"{CHANGELIST}{sub.pk}/review/", {"decision": "approve"}).status_code == 404
     )
     assert stranger.get(f"/admin/hits/campaign/{campaign.pk}/upload/").status_code == 404
-    action(stranger, CHANGELIST, "approve", [sub], index=0)
+    action(stranger, CHANGELIST, "approve_selected", [sub], index=0)
     action(stranger, "/admin/hits/campaign/", "finish", [campaign], index=0)
     sub.refresh_from_db(), campaign.refresh_from_db()
     assert (sub.status, campaign.status) == (S.SUBMITTED, "published")
