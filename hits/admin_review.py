@@ -306,5 +306,10 @@ class AssignmentAdmin(admin.ModelAdmin):
         return back
 
     def change_view(self, request, object_id, form_url="", extra_context=None):
-        extra = {"review_url": reverse("admin:hits_assignment_review", args=[object_id])}
+        extra = {
+            "review_url": reverse("admin:hits_assignment_review", args=[object_id]),
+            # every field is read-only: review with the buttons, not "Save"
+            "show_save": False,
+            "show_save_and_continue": False,
+        }
         return super().change_view(request, object_id, form_url, {**extra, **(extra_context or {})})
