@@ -55,6 +55,21 @@ def _thumbnail(image: Image | None, bbox: list[int] | None = None, height: int =
     )
 
 
+class GroupOwnerFilter(admin.SimpleListFilter):
+    title = "owner"
+    parameter_name = "kind"
+
+    def lookups(self, request, model_admin):
+        return [("platform", "platform"), ("client", "a robot client")]
+
+    def queryset(self, request, queryset):
+        if self.value() == "platform":
+            return queryset.filter(owner__isnull=True)
+        if self.value() == "client":
+            return queryset.filter(owner__isnull=False)
+        return queryset
+
+
 class AttributeInline(admin.TabularInline):
     model = Attribute
     extra = 1
@@ -72,7 +87,7 @@ class AttributeGroupAdmin(admin.ModelAdmin):
         "min_matches",
         "accept_confidence",
     )
-    list_filter = (("owner", admin.EmptyFieldListFilter),)
+    list_filter = (GroupOwnerFilter,)
     search_fields = ("name", "owner__name")
     fields = ("name", "description", "owner", "min_matches", "accept_confidence", "created_at")
     readonly_fields = ("created_at",)
@@ -262,10 +277,7 @@ class LabelAdmin(admin.ModelAdmin):
         "matches",
         "min_matches",
         "accept_confidence",
-        "bbox_x",
-        "bbox_y",
-        "bbox_w",
-        "bbox_h",
+        "bbox_display",
         "hints",
         "owner",
         "callback_url",
@@ -329,7 +341,24 @@ class LabelAdmin(admin.ModelAdmin):
 
     @admin.display(description="matches / min", ordering="matches")
     def progress(self, obj: Label) -> str:
+        if obj.status == Label.Status.GROUND_TRUTH:
+            return "—"
         return f"{obj.matches} / {obj.min_matches}"
+
+    @admin.display(description="bounding box [x, y, w, h]")
+    def bbox_display(self, obj: Label) -> str:
+        return str(obj.bbox)
+
+    def has_delete_permission(self, request, obj=None) -> bool:
+        """Only platform ground truth may be deleted; requests are withdrawn instead."""
+        if obj is not None and (obj.status != Label.Status.GROUND_TRUTH or obj.owner_id):
+            return False
+        return super().has_delete_permission(request, obj)
+
+    def get_actions(self, request):
+        actions = super().get_actions(request)
+        actions.pop("delete_selected", None)
+        return actions
 
     @admin.action(description="Withdraw the selected open requests")
     def withdraw(self, request, queryset) -> None:
@@ -396,6 +425,9 @@ class GameSessionAdmin(admin.ModelAdmin):
     search_fields = ("=id", "player__username")
     list_select_related = ("player", "attribute_group")
     readonly_fields = ("player", "attribute_group", "seed", "created_at", "last_activity_at")
+
+    def has_add_permission(self, request) -> bool:
+        return False  # sessions start in the game
 
 
 @admin.register(RateEstimate)

@@ -172,3 +172,22 @@ def test_retry_action_sends_a_failed_delivery_again(
 
 def test_workers_cannot_open_the_admin(worker_client):
     assert worker_client.get("/admin/tilegame/label/").status_code == 302
+
+
+def test_requests_cannot_be_deleted_only_withdrawn(requester_browser, robot, group):
+    request_label = label_request(robot[0], group)
+    truth = ground_truth(group, "soft")
+    assert (
+        requester_browser.get(f"/admin/tilegame/label/{request_label.pk}/delete/").status_code
+        == 403
+    )
+    page = requester_browser.get(f"/admin/tilegame/label/{truth.pk}/delete/")
+    assert page.status_code == 200
+    assert (
+        requester_browser.post(
+            f"/admin/tilegame/label/{truth.pk}/delete/", {"post": "yes"}
+        ).status_code
+        == 302
+    )
+    assert not Label.objects.filter(pk=truth.pk).exists()
+    assert Label.objects.filter(pk=request_label.pk).exists()
