@@ -178,7 +178,9 @@ def test_reject_needs_a_reason_through_an_intermediate_form(desk, requester):
     assert not Assignment.objects.filter(status=S.REJECTED).exists()
     empty = action(desk, CHANGELIST, "reject_selected", subs, apply="Apply", reason="")
     assert empty.status_code == 200  # the form again, with its error
-    done = action(desk, CHANGELIST, "reject_selected", subs, apply="Apply", reason="Answers at random")
+    done = action(
+        desk, CHANGELIST, "reject_selected", subs, apply="Apply", reason="Answers at random"
+    )
     assert done.status_code == 302
     assert set(Assignment.objects.values_list("status", "feedback")) == {
         (S.REJECTED, "Answers at random")
@@ -191,7 +193,9 @@ def test_bonus_through_an_intermediate_form(desk, requester):
     assert 'name="amount"' in form.content.decode()
     bad = action(desk, CHANGELIST, "bonus_selected", subs, apply="Apply", amount="-1", reason="x")
     assert bad.status_code == 200 and not LedgerEntry.objects.exists()
-    action(desk, CHANGELIST, "bonus_selected", subs, apply="Apply", amount="0.75", reason="Thorough")
+    action(
+        desk, CHANGELIST, "bonus_selected", subs, apply="Apply", amount="0.75", reason="Thorough"
+    )
     bonuses = LedgerEntry.objects.filter(kind="bonus")
     assert sorted(bonuses.values_list("worker", flat=True)) == sorted(s.worker_id for s in subs)
     assert {b.amount for b in bonuses} == {Decimal("0.75")}
