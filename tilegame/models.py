@@ -341,10 +341,11 @@ class Match(models.Model):
 
     label = models.ForeignKey(Label, on_delete=models.CASCADE, related_name="match_set")
     attribute = models.ForeignKey(Attribute, on_delete=models.PROTECT, related_name="matches")
+    # PROTECT: deleting a session or a player must not silently change labels' counts.
     player = models.ForeignKey(
-        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="tile_matches"
+        settings.AUTH_USER_MODEL, on_delete=models.PROTECT, related_name="tile_matches"
     )
-    game_session = models.ForeignKey(GameSession, on_delete=models.CASCADE, related_name="matches")
+    game_session = models.ForeignKey(GameSession, on_delete=models.PROTECT, related_name="matches")
     dedupe_key = models.CharField(
         max_length=64, help_text="Unique within the session, e.g. the action index."
     )
