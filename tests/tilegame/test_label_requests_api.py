@@ -189,6 +189,13 @@ def test_a_bad_image_file_or_bad_box_with_a_new_image_stores_nothing(robot_api, 
         format="multipart",
     )
     assert outside.status_code == 400 and "bbox" in outside.json()
+    settings.TILEGAME_MAX_IMAGE_BYTES = 1000
+    huge = robot_api.post(
+        "/api/v1/label-requests/",
+        {**base, "image": upload_file(png_bytes(400, 400, colour=None))},
+        format="multipart",
+    )
+    assert huge.status_code == 400 and "larger than 1000 bytes" in huge.json()["image"][0]
     assert Label.objects.count() == 0 and Image.objects.count() == 0
     assert not (settings.MEDIA_ROOT / "tilegame").exists()
 
