@@ -1,6 +1,6 @@
 """The session's tiles compiled into one atlas PNG (Pillow), cached by content.
 
-Layout: square tiles of ``tile_size`` pixels (``TILEGAME_TILE_SIZE``, default 96), tile
+Layout: square tiles of ``tile_size`` pixels (``TILEGAME_TILE_SIZE``, default 128), tile
 ``i`` of the session's tile set at column ``i % columns``, row ``i // columns``, with
 ``columns = ceil(sqrt(n))``. Each tile is its label's bounding box, scaled (up or down,
 keeping its aspect ratio) to fit the square and centred on white.

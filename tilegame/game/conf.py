@@ -8,7 +8,7 @@ TILEGAME_IMAGES_PER_ATTRIBUTE   5        known images per attribute
 TILEGAME_REQUESTS_PER_GAME      2        open label requests per session
 TILEGAME_HONEYPOTS_PER_GAME     1        ground-truth images disguised as unknown
 TILEGAME_MIN_ATTRIBUTES         2        a group needs this many playable attributes
-TILEGAME_TILE_SIZE              96       atlas tile side in pixels
+TILEGAME_TILE_SIZE              128      atlas tile side in pixels
 TILEGAME_ACTIONS_PER_SECOND     3        plausibility: verified actions may not exceed
 TILEGAME_ACTION_BURST           40       burst + rate x seconds since the session began
 TILEGAME_MAX_ACTIONS_PER_BATCH  500      actions in one submission (400 above)
@@ -52,7 +52,7 @@ def min_attributes() -> int:
 
 
 def tile_size() -> int:
-    return _int("TILEGAME_TILE_SIZE", 96)
+    return _int("TILEGAME_TILE_SIZE", 128)
 
 
 def actions_per_second() -> float:
