@@ -49,7 +49,6 @@ def finish_campaigns(self) -> int:
     return campaigns_finish_expired()
 
 
-@celery_app.on_after_finalize.connect
 def _schedule(sender, **kwargs) -> None:
     period = float(getattr(settings, "HITS_BEAT_SECONDS", 60.0))
     sender.add_periodic_task(
@@ -57,3 +56,11 @@ def _schedule(sender, **kwargs) -> None:
     )
     sender.add_periodic_task(period, auto_approve.s(), name="hits: auto-approve submitted work")
     sender.add_periodic_task(period, finish_campaigns.s(), name="hits: finish expired campaigns")
+
+
+# The signal fires once, when the app is finalised; if this module is imported after that
+# (autodiscovery late in a process), schedule at once. Adding an entry again overwrites it.
+if celery_app.finalized:
+    _schedule(celery_app)
+else:
+    celery_app.on_after_finalize.connect(_schedule)
