@@ -53,10 +53,17 @@ def matching_constant_estimate(self) -> None:
     rate_estimate_update()
 
 
-@celery_app.on_after_finalize.connect
 def _schedule(sender, **kwargs) -> None:
     sender.add_periodic_task(
         float(getattr(settings, "TILEGAME_CM_ESTIMATE_SECONDS", 300.0)),
         matching_constant_estimate.s(),
         name="tilegame: re-estimate the matching constant c_m",
     )
+
+
+# on_after_finalize fires once; a module imported after that schedules at once (adding the
+# same entry again overwrites it).
+if celery_app.finalized:
+    _schedule(celery_app)
+else:
+    celery_app.on_after_finalize.connect(_schedule)

@@ -104,6 +104,14 @@ def test_c_m_is_the_paper_value_until_there_is_data():
     assert RateEstimate.objects.count() == 0
 
 
+def test_the_estimate_is_scheduled_on_beat():
+    from crowdplatform.celery import app
+
+    app.finalize()
+    tasks = {entry["task"] for entry in app.conf.beat_schedule.values()}
+    assert "tilegame.tasks.matching_constant_estimate" in tasks
+
+
 def test_the_beat_task_recovers_a_known_c_m_from_live_data(robot, group):
     """4 players and 2 open requests for an hour; 24 matches per 5 minutes.
 
