@@ -43,7 +43,7 @@ from .serializers import (
 
 def _moves_result(outcome: services.MovesOutcome) -> dict:
     play = outcome.play
-    stats = selectors.player_stats(outcome.session.player)
+    stats = outcome.stats or selectors.player_stats(outcome.session.player)
     events: list[str] = []
     for result in outcome.results:
         events.extend(result["events"])

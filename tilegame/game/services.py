@@ -162,8 +162,11 @@ def _draw_tiles(group: AttributeGroup, rng: Random) -> list[_Tile]:
 
 
 def _stats_for_update(player) -> PlayerStats:
-    PlayerStats.objects.get_or_create(player=player)
-    return PlayerStats.objects.select_for_update().get(player=player)
+    stats = PlayerStats.objects.select_for_update().filter(player=player).first()
+    if stats is None:
+        PlayerStats.objects.get_or_create(player=player)
+        stats = PlayerStats.objects.select_for_update().get(player=player)
+    return stats
 
 
 def game_session_create(
@@ -238,6 +241,7 @@ class MovesOutcome:
     honeypots: int = 0
     xp_gained: int = 0
     duplicate: bool = False
+    stats: PlayerStats | None = None
 
 
 def _canonical(value: Any) -> str:
@@ -308,7 +312,7 @@ def _check(
     except engine.ReplayError as exc:
         index = None if exc.index is None else overlap + exc.index
         raise MoveRefused(exc.code, exc.detail or exc.code, index=index) from exc
-    if engine.digest(state) != digest:
+    if engine.digest(state) != digest:  # the server's replay, not the client's claim
         raise MoveRefused(
             "digest_mismatch", "The digest after these actions is not the server's replay."
         )
@@ -319,6 +323,8 @@ def _record_matches(
     session: GameSession, play: GameSessionState, results: list[dict[str, Any]]
 ) -> tuple[int, int, int]:
     """Record the batch's matches; return (recorded, honeypot matches, honeypots right)."""
+    if not any(r.get("match") for r in results):
+        return 0, 0, 0
     tiles = {t.index: t for t in SessionTile.objects.filter(session=session)}
     attribute_ids = play.attribute_ids
     attributes = Attribute.objects.in_bulk(attribute_ids)
@@ -376,7 +382,7 @@ def _apply(
     levels_cleared = sum(r["events"].count("level_cleared") for r in results)
     points = sum(r["points"] for r in results if r["kind"] == "clear")
     xp = points + conf.level_xp() * levels_cleared
-    new_digest = engine.digest(state)
+    new_digest = engine.digest(state)  # equal to the client's, checked in _check
     MoveBatch.objects.create(
         session=session,
         start=start,
@@ -421,6 +427,7 @@ def _apply(
         recorded=recorded,
         honeypots=honey_seen,
         xp_gained=xp,
+        stats=stats,
     )
 
 
