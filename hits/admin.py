@@ -149,7 +149,7 @@ class CampaignAdmin(admin.ModelAdmin):
             return f"robot {obj.owner_client}"
         return str(obj.owner_user) if obj.owner_user_id else "—"
 
-    @admin.display(description="progress (approved · to review / needed)")
+    @admin.display(description="approved · to review / needed")
     def progress(self, obj: Campaign) -> str:
         if obj.pk is None:
             return "—"
