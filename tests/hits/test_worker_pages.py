@@ -174,4 +174,4 @@ def test_my_work_shows_statuses_and_earnings(web, worker):
     assert 'id="earnings-total">$0.60<' in page  # 0.10 reward + 0.50 bonus
     assert "approved" in page and "accepted" in page
     profile = web.get("/accounts/profile/").content.decode()
-    assert "Work record" in profile and 'id="record-earnings">$0.60<' in profile
+    assert "Work record" in profile and ">$0.60</dd>" in profile
