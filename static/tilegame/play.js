@@ -275,7 +275,8 @@ function renderAttributes() {
 function layout() {
   const wrap = $("board-wrap");
   const avail = Math.min(wrap.parentElement.clientWidth, 620);
-  const byHeight = (window.innerHeight - 120) * (E.COLS / E.ROWS);
+  const top = wrap.getBoundingClientRect().top + window.scrollY;
+  const byHeight = Math.max(320, window.innerHeight - top - 12) * (E.COLS / E.ROWS);
   const width = Math.max(240, Math.min(avail, byHeight));
   G.cell = Math.floor(width / E.COLS);
   const dpr = window.devicePixelRatio || 1;

@@ -87,15 +87,18 @@ def test_the_play_page_loads_the_engine_module(client, worker):
 
 
 def test_the_profile_section_shows_level_xp_and_boosters(client, worker):
+    from django.template.loader import render_to_string
+
     from tilegame.game.views import profile_section
 
+    fresh = profile_section(worker)["context"]  # never played: level 1, nothing unlocked
+    assert (fresh["level"], fresh["xp"], fresh["boosters"], fresh["rank"]) == (1, 0, {}, None)
+    assert "none yet" in render_to_string("tilegame/profile_section.html", {"data": fresh})
     PlayerStats.objects.create(player=worker, level=4, xp=321, games=2)
     section = profile_section(worker)
     assert section["title"] == "Tile game"
     assert section["context"]["xp"] == 321
     assert set(section["context"]["boosters"]) == {"shuffle", "reload"}
-    from django.template.loader import render_to_string
-
     html = render_to_string(section["template"], {"data": section["context"]})
     assert "321" in html and "shuffle" in html and "reload" in html
 
