@@ -75,11 +75,24 @@ class CampaignAdminForm(forms.ModelForm):
         if not isinstance(config, dict):
             self.add_error("config", "The config must be a JSON object.")
             return data
+        kind = get_kind(kind_name)
         try:
-            data["config"] = get_kind(kind_name).validate_config(config)
+            data["config"] = kind.validate_config(config)
         except KindValidationError as exc:
             for field, message in exc.errors.items():
                 self.add_error("config", f"{field}: {message}")
+            return data
+        if self.instance.pk and data["config"] != self.instance.config:
+            # The HITs were validated under the old config: they must fit the new one.
+            for hit in self.instance.hits.all()[:10_000]:
+                try:
+                    kind.validate_payload(hit.payload, data["config"])
+                except KindValidationError as exc:
+                    field, message = next(iter(exc.errors.items()))
+                    self.add_error(
+                        "config", f"HIT {hit.pk} does not fit this config: {field}: {message}"
+                    )
+                    break
         return data
 
 

@@ -5,7 +5,8 @@ MTurk shows ``/hits/external/<hit_id>/`` in an iframe with the query parameters
 
 * ``assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE`` (or no assignmentId): the worker is
   previewing -- the task is shown with its inputs disabled;
-* otherwise the MTurk worker is mapped to a local user ``mturk:<workerId>`` (created on
+* otherwise (only for HITs published with ``mturk_publish``, whose MTurk id must equal
+  ``hitId``) the MTurk worker is mapped to a local user ``mturk:<workerId>`` (created on
   first sight, with no usable password), a local assignment is accepted for them, and the
   task page posts back here; the answer is validated and recorded like any other, then a
   small page posts ``assignmentId`` (and the answer) to ``<turkSubmitTo>/mturk/externalSubmit``
@@ -97,6 +98,9 @@ def external_question(request: HttpRequest, hit_id: int) -> HttpResponse:
         context["external"] = True
         return render(request, "hits/task.html", context)
 
+    if not hit.mturk_hit_id or mturk_hit_id != hit.mturk_hit_id:
+        # Work is accepted only for HITs published with mturk_publish, from MTurk's frame.
+        return _problem(request, "This HIT is not open on Mechanical Turk.", 400)
     if not MTURK_ID.match(assignment_id) or not MTURK_ID.match(worker_id):
         return _problem(request, "Missing or malformed assignmentId / workerId.", 400)
     submit_url = external_submit_url(params.get("turkSubmitTo", ""))

@@ -70,6 +70,10 @@ def assignment_accept(
         worker_check_eligible(campaign=campaign, worker=worker)
         if Assignment.objects.filter(hit=locked, worker=worker).exists():
             raise HitRefused("already_done", "You have already worked on this HIT.")
+        # Overdue assignments of this HIT free their slots now, not at the next beat run.
+        Assignment.objects.filter(hit=locked, status=S.ACCEPTED, deadline__lt=now).update(
+            status=S.EXPIRED
+        )
         if not locked.is_gold:
             live = Assignment.objects.filter(hit=locked, status__in=live_statuses(campaign)).count()
             if live >= campaign.assignments_per_hit:

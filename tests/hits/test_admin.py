@@ -281,3 +281,20 @@ def test_workers_and_other_requesters_are_refused(worker, other_requester, reque
     sub.refresh_from_db(), campaign.refresh_from_db()
     assert (sub.status, campaign.status) == (S.SUBMITTED, "published")
     assert not LedgerEntry.objects.exists()
+
+
+def test_config_change_must_fit_the_existing_hits(desk, requester):
+    campaign = CampaignFactory(owner_user=requester, kind="build", config={"specified": "full"})
+    HIT.objects.create(
+        campaign=campaign, payload={"class_name": "house", "part_names": ["roof", "", "", ""]}
+    )
+    form = campaign_form(
+        kind="build",
+        config='{"specified": "partial"}',
+        **{"requirements-TOTAL_FORMS": 0},
+    )
+    response = desk.post(f"/admin/hits/campaign/{campaign.pk}/change/", form)
+    assert response.status_code == 200
+    assert "does not fit this config: part_names" in response.content.decode()
+    campaign.refresh_from_db()
+    assert campaign.config == {"specified": "full"}

@@ -221,3 +221,13 @@ def test_concurrent_accepts_never_over_assign():
     assert sorted(outcomes) == sorted(["accepted"] * per_hit + ["full"] * (n_workers - per_hit))
     assert Assignment.objects.filter(hit=hit).count() == per_hit
     assert Campaign.objects.get(pk=hit.campaign_id).status == "published"
+
+
+def test_an_overdue_assignment_frees_its_slot_at_accept_time(worker):
+    hit = HITFactory(campaign=CampaignFactory(assignments_per_hit=1))
+    late = assignment_accept(hit=hit, worker=worker)
+    after_deadline = late.deadline + timedelta(seconds=1)
+    taken = assignment_accept(hit=hit, worker=UserFactory(), now=after_deadline)
+    assert taken.status == S.ACCEPTED
+    late.refresh_from_db()
+    assert late.status == S.EXPIRED

@@ -81,27 +81,32 @@ def test_accept_submit_and_autopost_to_turk_submit_to():
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        (
-            {"assignmentId": "A", "workerId": "W", "turkSubmitTo": "https://evil.example"},
-            "turkSubmitTo",
-        ),
-        ({"assignmentId": "A", "turkSubmitTo": TURK}, "workerId"),
-        ({"assignmentId": "A", "workerId": "W<script>", "turkSubmitTo": TURK}, "workerId"),
-        (
-            {"assignmentId": "A", "workerId": "W", "turkSubmitTo": TURK, "hitId": "OTHER"},
-            "another HIT",
-        ),
+        ({"turkSubmitTo": "https://evil.example"}, "turkSubmitTo"),
+        ({"workerId": ""}, "workerId"),
+        ({"workerId": "W<script>"}, "workerId"),
+        ({"hitId": "OTHER"}, "another HIT"),
+        ({"hitId": ""}, "not open on Mechanical Turk"),
     ],
 )
 def test_bad_parameters_are_refused(params, message):
     hit = HITFactory(mturk_hit_id="3HITID")
-    response = Client().get(external(hit, **params))
+    good = {"assignmentId": "A", "workerId": "W", "turkSubmitTo": TURK, "hitId": "3HITID"}
+    response = Client().get(external(hit, **{**good, **params}))
     assert response.status_code == 400 and message in response.content.decode()
     assert not Assignment.objects.exists()
 
 
+def test_work_is_refused_for_a_hit_not_published_on_mturk():
+    hit = HITFactory()  # no MTurk id: nobody can accept it through the external page
+    response = Client().get(
+        external(hit, assignmentId="A", workerId="W1", turkSubmitTo=TURK, hitId="3ANY")
+    )
+    assert response.status_code == 400 and not Assignment.objects.exists()
+    assert not get_user_model().objects.filter(username="mturk:W1").exists()
+
+
 def test_refusals_are_shown_in_the_frame():
-    hit = HITFactory(campaign=CampaignFactory(status="paused"))
+    hit = HITFactory(campaign=CampaignFactory(status="paused"), mturk_hit_id="X")
     response = Client().get(
         external(hit, assignmentId="A", workerId="W1", turkSubmitTo=TURK, hitId="X")
     )
@@ -212,8 +217,8 @@ def test_real_client_points_at_the_sandbox(monkeypatch):
 
 
 def test_answers_posted_to_turk_are_json():
-    hit = HITFactory()
-    params = {"assignmentId": "ASG9", "workerId": "W9", "turkSubmitTo": TURK}
+    hit = HITFactory(mturk_hit_id="3J")
+    params = {"assignmentId": "ASG9", "workerId": "W9", "turkSubmitTo": TURK, "hitId": "3J"}
     Client().get(external(hit, **params))
     done = Client().post(external(hit, **params), {"answer": json.dumps({"value": "no"})})
     value = re.search(r'name="answer" value="([^"]+)"', done.content.decode()).group(1)
