@@ -2,12 +2,14 @@
 authenticated endpoint (``GET /api/v1/me/``) on the same server in the same run (not a test).
 
     python bench/bench_game_http.py [--requests 240] [--threads 4] [--batch 6] [--workers 2]
+                                    [--no-matches]
 
 It creates a scratch PostgreSQL database (``BENCH_POSTGRES_URL``, default
 ``postgres://postgres@127.0.0.1:5432/postgres``, names the server to connect to), migrates
 it, adds an attribute group with ground truth and open label requests, and one player per
 client thread, trained to level 3 so that sessions hold unknown tiles and submissions
-record real matches. Then it starts gunicorn on a free loopback port (``--workers`` sync
+record real matches (``--no-matches``: the bots avoid unknown tiles, which measures the
+verification alone). Then it starts gunicorn on a free loopback port (``--workers`` sync
 workers, DEBUG off, API throttles raised so they do not cap either side) and, with
 ``--threads`` concurrent clients, each logged in with a session cookie and CSRF token:
 
@@ -156,7 +158,7 @@ def login(base: str, username: str):
 class Bot:
     """Plays one session with engine.py and produces batches of new actions."""
 
-    def __init__(self, payload: dict[str, Any], seed: int) -> None:
+    def __init__(self, payload: dict[str, Any], seed: int, matches: bool = True) -> None:
         from tilegame import engine
 
         self.engine = engine
@@ -165,6 +167,7 @@ class Bot:
         self.state = engine.new_game(payload["seed"], self.codes, payload["start_level"])
         self.rng = random.Random(seed)
         self.verified = 0  # actions planned so far
+        self.matches = matches
 
     def batch(self, n: int) -> tuple[list[dict[str, Any]], str]:
         engine = self.engine
@@ -173,10 +176,16 @@ class Bot:
             if self.state.phase == engine.CLEARED:
                 action: dict[str, Any] = {"type": "next"}
             else:
-                action = {
-                    "type": "chain",
-                    "cells": self.rng.choice(engine.valid_chains(self.state)),
-                }
+                chains = engine.valid_chains(self.state)
+                if not self.matches:
+                    board = self.state.board
+                    known = [
+                        ch
+                        for ch in chains
+                        if all(self.codes[board[r * engine.COLS + c]] >= 0 for c, r in ch)
+                    ]
+                    chains = known or chains
+                action = {"type": "chain", "cells": self.rng.choice(chains)}
             engine.apply(self.state, action)
             actions.append(action)
         return actions, engine.digest(self.state)
@@ -221,6 +230,9 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=4)
     parser.add_argument("--batch", type=int, default=6, help="actions per move submission")
     parser.add_argument("--workers", type=int, default=2, help="gunicorn sync workers")
+    parser.add_argument(
+        "--no-matches", action="store_true", help="the bots never chain an unknown tile"
+    )
     args = parser.parse_args()
     if shutil.which("gunicorn") is None and not (Path(sys.executable).parent / "gunicorn").exists():
         print("gunicorn is not installed; skipped.")
@@ -286,7 +298,7 @@ def main() -> int:
         for t, http in enumerate(clients):
             response = http.post(f"{base}/api/v1/game/sessions/", json={}, timeout=30)
             assert response.status_code == 201, response.text
-            bots.append(Bot(response.json(), seed=t))
+            bots.append(Bot(response.json(), seed=t, matches=not args.no_matches))
         backdate_sessions()
         for http in clients:  # warm up each worker's connections
             http.get(f"{base}/api/v1/me/", timeout=10).raise_for_status()
@@ -357,7 +369,7 @@ def main() -> int:
         print(f"server verified {verified} actions; {recorded} matches recorded on label requests")
     finally:
         if server is not None:
-            os.killpg(server.pid, signal.SIGTERM)
+            server.send_signal(signal.SIGTERM)  # the master stops its workers gracefully
             try:
                 server.wait(timeout=15)
             except subprocess.TimeoutExpired:

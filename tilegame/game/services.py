@@ -404,7 +404,24 @@ def _apply(
         play.closed_reason = GameSessionState.Closed.GAME_OVER
         play.finished_at = now
         session.status = GameSession.Status.FINISHED
-    play.save()
+    play.save(
+        update_fields=[
+            "state_json",
+            "digest",
+            "actions_verified",
+            "level",
+            "phase",
+            "score",
+            "total",
+            "errors",
+            "matches",
+            "labels_matched",
+            "xp",
+            "closed_reason",
+            "finished_at",
+            "updated_at",
+        ]
+    )
     session.last_activity_at = now
     session.save(update_fields=["status", "last_activity_at"])
 
