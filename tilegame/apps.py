@@ -6,3 +6,9 @@ class TilegameConfig(AppConfig):
 
     name = "tilegame"
     verbose_name = "Tile-matching game and labels"
+    nav_links = [("Play", "play"), ("Leaderboard", "leaderboard")]
+
+    def profile_section(self, user):
+        from .game.views import profile_section
+
+        return profile_section(user)
