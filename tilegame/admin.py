@@ -15,6 +15,7 @@ from django.db.models import Count, Q
 from django.utils.html import format_html
 
 from . import services
+from .admin_game import GameSessionStateInline, RefusedSubmissionInline
 from .images import ImageRejected, image_verify
 from .models import (
     Attribute,
@@ -425,6 +426,7 @@ class GameSessionAdmin(admin.ModelAdmin):
     search_fields = ("=id", "player__username")
     list_select_related = ("player", "attribute_group")
     readonly_fields = ("player", "attribute_group", "seed", "created_at", "last_activity_at")
+    inlines = [GameSessionStateInline, RefusedSubmissionInline]
 
     def has_add_permission(self, request) -> bool:
         return False  # sessions start in the game

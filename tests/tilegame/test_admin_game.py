@@ -1,0 +1,56 @@
+"""Requesters can inspect game sessions, refusals and players' reliability in the admin."""
+
+import pytest
+from django.test import Client
+
+from crowdplatform.accounts.services import requester_create
+from tilegame.game_models import PlayerStats
+
+pytestmark = pytest.mark.django_db
+
+
+@pytest.fixture
+def requester_browser():
+    browser = Client()
+    browser.force_login(requester_create(username="req", password="correct-Horse-battery-7"))
+    return browser
+
+
+def test_requester_sees_player_stats_and_honeypot_pages(requester_browser, worker):
+    PlayerStats.objects.create(player=worker, xp=420, level=3, honeypot_seen=4, honeypot_correct=3)
+    page = requester_browser.get("/admin/tilegame/playerstats/")
+    assert page.status_code == 200
+    assert b"alice" in page.content and b"420" in page.content
+    assert requester_browser.get("/admin/tilegame/honeypotresult/").status_code == 200
+    assert requester_browser.get("/admin/tilegame/gamesession/").status_code == 200
+
+
+def test_worker_is_kept_out_of_the_game_admin(worker_client):
+    response = worker_client.get("/admin/tilegame/playerstats/")
+    assert response.status_code == 302
+
+
+def test_session_page_shows_the_verified_state_and_refusals(requester_browser, worker_client):
+    from tests.tilegame.game_factories import Player, playable_group
+    from tilegame import engine
+
+    playable_group()
+    player = Player.start(worker_client)
+    chain = player.chain_with(None)
+    player.do({"type": "chain", "cells": chain})
+
+    body = {"seed": player.seed, "start": 0, "actions": player.actions}
+    body["digest"] = engine.digest(player.state)
+    assert (
+        worker_client.post(
+            f"/api/v1/game/sessions/{player.id}/moves/", body, format="json"
+        ).status_code
+        == 200
+    )
+    bad = {"seed": player.seed + 1, "start": 1, "actions": [], "digest": body["digest"]}
+    worker_client.post(f"/api/v1/game/sessions/{player.id}/moves/", bad, format="json")
+    page = requester_browser.get(f"/admin/tilegame/gamesession/{player.id}/change/")
+    assert page.status_code == 200
+    text = page.content.decode()
+    assert "Actions verified" in text
+    assert "wrong_seed" in text  # the refused batch is listed with its reason

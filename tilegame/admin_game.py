@@ -1,0 +1,77 @@
+"""Admin for the game's records: verified session state, refusals, players' stats."""
+
+from __future__ import annotations
+
+from django.contrib import admin
+
+from .game_models import GameSessionState, HoneypotResult, PlayerStats, RefusedSubmission
+
+
+class ReadOnlyInline(admin.TabularInline):
+    extra = 0
+    can_delete = False
+
+    def has_add_permission(self, request, obj=None) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False
+
+
+class GameSessionStateInline(ReadOnlyInline):
+    model = GameSessionState
+    fields = (
+        "level",
+        "phase",
+        "score",
+        "total",
+        "errors",
+        "matches",
+        "labels_matched",
+        "xp",
+        "actions_verified",
+        "refusals",
+        "closed_reason",
+        "updated_at",
+    )
+    readonly_fields = fields
+
+
+class RefusedSubmissionInline(ReadOnlyInline):
+    model = RefusedSubmission
+    fields = ("created_at", "code", "detail", "index", "start", "actions")
+    readonly_fields = fields
+
+
+@admin.register(PlayerStats)
+class PlayerStatsAdmin(admin.ModelAdmin):
+    list_display = (
+        "player",
+        "level",
+        "xp",
+        "games",
+        "matches",
+        "honeypot_seen",
+        "honeypot_correct",
+        "reliability",
+        "updated_at",
+    )
+    search_fields = ("player__username",)
+    ordering = ("-xp",)
+    list_select_related = ("player",)
+    readonly_fields = list_display
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+
+@admin.register(HoneypotResult)
+class HoneypotResultAdmin(admin.ModelAdmin):
+    list_display = ("player", "session", "label", "attribute", "correct", "created_at")
+    list_filter = ("correct",)
+    search_fields = ("player__username",)
+    list_select_related = ("player", "label", "attribute")
+    readonly_fields = ("player", "session", "label", "attribute", "correct")
+
+    def has_add_permission(self, request) -> bool:
+        return False
