@@ -1,8 +1,26 @@
-"""PURE of Django: the Python SDK robot clients use to talk to crowdplatform over HTTP."""
+"""PURE of Django: the Python SDK robot clients use to talk to crowdplatform over HTTP.
+
+Everything goes through the public REST API with a robot token, exactly as a robot on
+another machine would do it::
+
+    from robots.client import Client
+
+    robot = Client("http://127.0.0.1:8000", token)
+    image = robot.upload_image("mug.png")
+    request = robot.request_label(attribute_group="stiffness", bbox=[0, 0, 64, 64],
+                                  image_id=image["id"])
+    label = robot.wait_for_label(request["id"], timeout=600)
+
+Errors raise :class:`CrowdPlatformError` carrying the HTTP status and the JSON body
+(``{"detail": ...}`` or per-field messages).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, BinaryIO
 
 import requests
 
@@ -17,26 +35,165 @@ class CrowdPlatformError(Exception):
 
 
 class Client:
-    """A thin client: ``Client(base_url, token).me()``.
-
-    Later issues add methods for label requests, campaigns and imitation.
-    """
+    """A thin client over the REST API (token authentication)."""
 
     def __init__(self, base_url: str, token: str, *, timeout: float = 10.0) -> None:
         self.base_url = base_url.rstrip("/")
         self.session = requests.Session()
         self.session.headers["Authorization"] = f"Token {token}"
+        self.session.headers["Accept"] = "application/json"
         self.timeout = timeout
 
+    # -- plumbing -------------------------------------------------------------------
     def request(self, method: str, path: str, **kwargs: Any) -> Any:
+        """Call ``path`` (relative to the base URL) and return the decoded JSON body."""
         response = self.session.request(
             method, f"{self.base_url}{path}", timeout=self.timeout, **kwargs
         )
-        payload: Any = response.json() if response.content else None
+        try:
+            payload: Any = response.json() if response.content else None
+        except ValueError:
+            payload = response.text
         if response.status_code >= 400:
             raise CrowdPlatformError(response.status_code, payload)
         return payload
 
+    def paginate(self, path: str, **params: Any) -> Iterator[dict[str, Any]]:
+        """Every item of a paginated list, following ``next`` links."""
+        page: Any = self.request("GET", path, params=params or None)
+        while True:
+            yield from page["results"]
+            if not page.get("next"):
+                return
+            page = self.request("GET", page["next"].removeprefix(self.base_url))
+
     def me(self) -> dict[str, Any]:
         result: dict[str, Any] = self.request("GET", "/api/v1/me/")
         return result
+
+    # -- labels (tile-matching game) --------------------------------------------------
+    def upload_image(self, file: str | Path | BinaryIO) -> dict[str, Any]:
+        """Upload a PNG/JPEG/WebP image; an identical upload returns the same id."""
+        result: dict[str, Any] = self._with_file("POST", "/api/v1/images/", "file", file, data=None)
+        return result
+
+    def request_label(
+        self,
+        *,
+        attribute_group: str | int,
+        bbox: Sequence[int],
+        image_id: int | None = None,
+        image: str | Path | BinaryIO | None = None,
+        hints: Sequence[str] | None = None,
+        min_matches: int | None = None,
+        accept_confidence: float | None = None,
+        callback_url: str | None = None,
+    ) -> dict[str, Any]:
+        """Ask people which attribute of ``attribute_group`` the box shows."""
+        if (image_id is None) == (image is None):
+            raise ValueError("give exactly one of image_id or image")
+        fields: dict[str, Any] = {"attribute_group": attribute_group, "bbox": list(bbox)}
+        optional = {
+            "hints": list(hints) if hints is not None else None,
+            "min_matches": min_matches,
+            "accept_confidence": accept_confidence,
+            "callback_url": callback_url,
+        }
+        fields.update({k: v for k, v in optional.items() if v is not None})
+        if image_id is not None:
+            fields["image_id"] = image_id
+            result: dict[str, Any] = self.request("POST", "/api/v1/label-requests/", json=fields)
+            return result
+        assert image is not None
+        form = {
+            key: (",".join(map(str, value)) if key == "bbox" else value)
+            for key, value in fields.items()
+            if key != "hints"
+        }
+        form_items: list[tuple[str, Any]] = list(form.items())
+        form_items += [("hints", hint) for hint in fields.get("hints", [])]
+        result = self._with_file("POST", "/api/v1/label-requests/", "image", image, data=form_items)
+        return result
+
+    def label(self, label_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("GET", f"/api/v1/label-requests/{label_id}/")
+        return result
+
+    def labels(self, **filters: Any) -> Iterator[dict[str, Any]]:
+        """Your label requests (filters: ``status``, ``attribute_group``)."""
+        return self.paginate("/api/v1/label-requests/", **filters)
+
+    def withdraw_label(self, label_id: int) -> None:
+        self.request("DELETE", f"/api/v1/label-requests/{label_id}/")
+
+    def wait_for_label(
+        self, label_id: int, *, timeout: float = 600.0, poll: float = 5.0
+    ) -> dict[str, Any]:
+        """Poll until the label is accepted (or withdrawn); raises TimeoutError."""
+        deadline = time.monotonic() + timeout
+        while True:
+            label = self.label(label_id)
+            if label["status"] != "request" or time.monotonic() >= deadline:
+                break
+            time.sleep(poll)
+        if label["status"] == "request":
+            raise TimeoutError(f"label {label_id} not accepted within {timeout} s")
+        return label
+
+    def attribute_groups(self) -> Iterator[dict[str, Any]]:
+        return self.paginate("/api/v1/attribute-groups/")
+
+    # -- HIT campaigns -----------------------------------------------------------------
+    def create_campaign(self, **campaign: Any) -> dict[str, Any]:
+        """Create a campaign: kind, title, reward, assignments_per_hit, durations in
+        seconds, config and payloads (see the API docs); ``publish=True`` starts it."""
+        result: dict[str, Any] = self.request("POST", "/api/v1/campaigns/", json=campaign)
+        return result
+
+    def campaign(self, campaign_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("GET", f"/api/v1/campaigns/{campaign_id}/")
+        return result
+
+    def publish_campaign(self, campaign_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("POST", f"/api/v1/campaigns/{campaign_id}/publish/")
+        return result
+
+    def campaign_results(self, campaign_id: int) -> Any:
+        return self.request("GET", f"/api/v1/campaigns/{campaign_id}/results/")
+
+    # -- goal-based imitation ------------------------------------------------------------
+    def imitation_infer(self, grid: Sequence[int], missing: Sequence[str | int] = ()) -> Any:
+        return self.request(
+            "POST", "/api/v1/imitation/infer/", json={"grid": list(grid), "missing": list(missing)}
+        )
+
+    def imitation_candidates(self, grid: Sequence[int], class_name: str | None = None) -> Any:
+        body: dict[str, Any] = {"grid": list(grid)}
+        if class_name:
+            body["class_name"] = class_name
+        return self.request("POST", "/api/v1/imitation/candidates/", json=body)
+
+    def imitation_train(self) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("POST", "/api/v1/imitation/train/", json={})
+        return result
+
+    def imitation_models(self) -> Iterator[dict[str, Any]]:
+        return self.paginate("/api/v1/imitation/models/")
+
+    # -- helpers -----------------------------------------------------------------------
+    def _with_file(
+        self,
+        method: str,
+        path: str,
+        field: str,
+        file: str | Path | BinaryIO,
+        *,
+        data: Any,
+    ) -> Any:
+        if isinstance(file, str | Path):
+            with open(file, "rb") as handle:
+                return self.request(
+                    method, path, files={field: (Path(file).name, handle)}, data=data
+                )
+        name = Path(getattr(file, "name", "upload")).name
+        return self.request(method, path, files={field: (name, file)}, data=data)
