@@ -19,7 +19,8 @@ from django.template.response import TemplateResponse
 from django.urls import path, reverse
 from django.utils.html import format_html
 
-from .exports import export_csv, export_json
+from .datasets import demonstrations, demonstrations_csv, demonstrations_json
+from .exports import download, export_csv, export_json
 from .forms import CampaignAdminForm, HitUploadForm, QualificationQuestionForm
 from .kinds import KindValidationError, get_kind, kind_choices
 from .models import (
@@ -95,7 +96,15 @@ class CampaignAdmin(admin.ModelAdmin):
         "expires_at",
     )
     inlines = [QualificationRequirementInline]
-    actions = ["publish", "pause", "finish", "export_results_csv", "export_results_json"]
+    actions = [
+        "publish",
+        "pause",
+        "finish",
+        "export_results_csv",
+        "export_results_json",
+        "export_demonstrations_csv",
+        "export_demonstrations_json",
+    ]
     fieldsets = (
         (None, {"fields": ("kind", "title", "description", "instructions", "config")}),
         (
@@ -202,6 +211,16 @@ class CampaignAdmin(admin.ModelAdmin):
     @admin.action(description="Export results as JSON")
     def export_results_json(self, request, queryset) -> HttpResponse:
         return export_json(Assignment.objects.filter(hit__campaign__in=queryset))
+
+    @admin.action(description="Export approved demonstrations (build) as CSV")
+    def export_demonstrations_csv(self, request, queryset) -> HttpResponse:
+        demos = demonstrations(campaign_ids=list(queryset.values_list("pk", flat=True)))
+        return download(demonstrations_csv(demos), "demonstrations", "csv", "text/csv")
+
+    @admin.action(description="Export approved demonstrations (build) as JSON")
+    def export_demonstrations_json(self, request, queryset) -> HttpResponse:
+        demos = demonstrations(campaign_ids=list(queryset.values_list("pk", flat=True)))
+        return download(demonstrations_json(demos), "demonstrations", "json", "application/json")
 
     # -- bulk upload ------------------------------------------------------------------
 

@@ -69,6 +69,13 @@ def _filename(stem: str, ext: str) -> str:
     return f"{stem}-{timezone.now():%Y%m%d-%H%M%S}.{ext}"
 
 
+def download(body: str, stem: str, ext: str, content_type: str) -> HttpResponse:
+    """An attachment response named ``<stem>-<timestamp>.<ext>``."""
+    response = HttpResponse(body, content_type=f"{content_type}; charset=utf-8")
+    response["Content-Disposition"] = f'attachment; filename="{_filename(stem, ext)}"'
+    return response
+
+
 def export_csv(assignments: QuerySet[Assignment], *, stem: str = "results") -> HttpResponse:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=COLUMNS)
@@ -79,13 +86,9 @@ def export_csv(assignments: QuerySet[Assignment], *, stem: str = "results") -> H
         for key in ("accepted_at", "submitted_at", "reviewed_at"):
             row[key] = row[key].isoformat() if row[key] else ""
         writer.writerow(row)
-    response = HttpResponse(buffer.getvalue(), content_type="text/csv; charset=utf-8")
-    response["Content-Disposition"] = f'attachment; filename="{_filename(stem, "csv")}"'
-    return response
+    return download(buffer.getvalue(), stem, "csv", "text/csv")
 
 
 def export_json(assignments: QuerySet[Assignment], *, stem: str = "results") -> HttpResponse:
     body = json.dumps(list(export_rows(assignments)), cls=DjangoJSONEncoder, ensure_ascii=False)
-    response = HttpResponse(body, content_type="application/json")
-    response["Content-Disposition"] = f'attachment; filename="{_filename(stem, "json")}"'
-    return response
+    return download(body, stem, "json", "application/json")

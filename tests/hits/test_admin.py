@@ -298,3 +298,21 @@ def test_config_change_must_fit_the_existing_hits(desk, requester):
     assert "does not fit this config: part_names" in response.content.decode()
     campaign.refresh_from_db()
     assert campaign.config == {"specified": "full"}
+
+
+def test_export_approved_demonstrations_of_build_campaigns(desk, requester):
+    from tests.hits import factories_kinds as kinds
+
+    campaign = kinds.CampaignFactory(owner_user=requester)
+    approved = kinds.AssignmentFactory(hit=kinds.HITFactory(campaign=campaign))
+    kinds.AssignmentFactory(hit=kinds.HITFactory(campaign=campaign), status="rejected")
+    url = "/admin/hits/campaign/"
+    response = action(desk, url, "export_demonstrations_csv", [campaign], index=0)
+    assert response["Content-Type"].startswith("text/csv")
+    assert "demonstrations-" in response["Content-Disposition"]
+    rows = list(csv.DictReader(io.StringIO(response.content.decode())))
+    assert [row["key"] for row in rows] == [f"assignment:{approved.pk}"]
+    response = action(desk, url, "export_demonstrations_json", [campaign], index=0)
+    data = json.loads(response.content)
+    assert len(data) == 1 and data[0]["class_name"] == "house"
+    assert len(data[0]["grid"]) == 81
