@@ -10,11 +10,14 @@ from tests.factories import PASSWORD, UserFactory, robot_with_token
 
 
 @pytest.fixture(autouse=True)
-def _isolated_cache_and_eager_tasks(settings):
-    """Each test starts with an empty cache (throttles, atlases) and runs Celery tasks
-    in-process; the worker round-trip test switches eager mode off itself."""
+def _isolated_cache_media_and_eager_tasks(settings, tmp_path):
+    """Each test starts with an empty cache (throttles, atlases) and its own media folder
+    (uploads and demo files never land in var/), and runs Celery tasks in-process; the worker round-trip
+    test switches eager mode off itself."""
     from django.core.cache import cache
 
+    settings.MEDIA_ROOT = tmp_path / "media"
+    settings.VAR_DIR = tmp_path  # e.g. load_demo's token file
     cache.clear()
     previous = celery_app.conf.task_always_eager
     celery_app.conf.task_always_eager = True

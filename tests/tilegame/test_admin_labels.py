@@ -24,11 +24,6 @@ from tilegame.models import Image, Label, WebhookDelivery
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 @pytest.fixture
 def requester_browser():
     user = requester_create(username="rita", password=PASSWORD)

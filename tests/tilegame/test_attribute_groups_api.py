@@ -11,11 +11,6 @@ from tilegame.models import Attribute, AttributeGroup, Image, Label
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 @pytest.fixture
 def verified_api(robot, robot_api):
     client = robot[0]

@@ -13,11 +13,6 @@ from tilegame.game_models import PlayerStats
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 def _stats(username: str, display: str, xp: int, total: int, level: int = 1) -> PlayerStats:
     user = UserFactory(username=username)
     user.profile.display_name = display

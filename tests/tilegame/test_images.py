@@ -17,11 +17,6 @@ from tilegame.models import Image, ImageUpload
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 def _png_header_only(width: int, height: int) -> bytes:
     """A PNG whose header claims ``width × height`` pixels, with one tiny IDAT."""
 

@@ -25,11 +25,6 @@ from tilegame.tasks import matching_constant_estimate
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 @pytest.fixture
 def group():
     return platform_group()

@@ -21,11 +21,6 @@ from tilegame.models import Label, LabelAttributeCount, Match
 from tilegame.services import match_record
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 @pytest.fixture
 def group(db):
     return platform_group()

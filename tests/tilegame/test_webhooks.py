@@ -20,11 +20,6 @@ from tilegame.tasks import WEBHOOK_MAX_RETRIES, webhook_deliver
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-
-
 class Receiver:
     """A tiny HTTP server on 127.0.0.1 answering with the given status codes in turn."""
 
