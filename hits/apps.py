@@ -6,7 +6,10 @@ class HitsConfig(AppConfig):
 
     name = "hits"
     verbose_name = "HITs and campaigns"
-    nav_links = [("HITs", "hits:list"), ("My work", "hits:my-work")]
+    nav_links = [
+        ("HITs", "hits:list", "Short paid tasks: build block models, rate them."),
+        ("My work", "hits:my-work", "Your assignments, their status and your earnings."),
+    ]
 
     def ready(self) -> None:
         # Register the kinds shipped with the platform before anything else registers one

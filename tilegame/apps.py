@@ -6,7 +6,10 @@ class TilegameConfig(AppConfig):
 
     name = "tilegame"
     verbose_name = "Tile-matching game and labels"
-    nav_links = [("Play", "play"), ("Leaderboard", "leaderboard")]
+    nav_links = [
+        ("Play", "play", "Match tiles; every match of an unknown tile labels a robot's image."),
+        ("Leaderboard", "leaderboard", "The players with the most experience."),
+    ]
 
     def profile_section(self, user):
         from .game.views import profile_section

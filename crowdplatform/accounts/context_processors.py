@@ -8,16 +8,23 @@ def roles(request):
 
 def navigation(request):
     """Navigation links contributed by apps: an AppConfig may define
-    ``nav_links = [("Label", "url-name"), ...]``; links whose name does not resolve are
+    ``nav_links = [("Label", "url-name"), ...]``, optionally with a third element, a
+    one-line description shown on the home page; links whose name does not resolve are
     left out, so an app without pages adds nothing."""
     from django.apps import apps
     from django.urls import NoReverseMatch, reverse
 
     links = []
     for config in apps.get_app_configs():
-        for label, name in getattr(config, "nav_links", ()):
+        for label, name, *description in getattr(config, "nav_links", ()):
             try:
-                links.append({"label": label, "url": reverse(name)})
+                links.append(
+                    {
+                        "label": label,
+                        "url": reverse(name),
+                        "description": description[0] if description else "",
+                    }
+                )
             except NoReverseMatch:
                 continue
     return {"nav_links": links}
