@@ -9,6 +9,14 @@ from __future__ import annotations
 import logging
 from typing import Any
 
+from django.conf import settings
+from django.core.exceptions import (
+    RequestDataTooBig,
+    SuspiciousOperation,
+    TooManyFieldsSent,
+    TooManyFilesSent,
+)
+from django.core.exceptions import ValidationError as DjangoValidationError
 from django.http import JsonResponse
 from rest_framework import status
 from rest_framework.pagination import PageNumberPagination
@@ -29,9 +37,50 @@ class Pagination(PageNumberPagination):
     max_page_size = 200
 
 
+def _django_error_response(exc: Exception) -> JsonResponse | None:
+    """Django's own request errors as the client errors they are (DRF leaves them to us).
+
+    A body over ``DATA_UPLOAD_MAX_MEMORY_SIZE`` is a 413; too many form fields or files
+    and other suspicious input a 400; a Django ``ValidationError`` escaping a service a
+    400 naming the fields. Nothing was stored: the view had not got the data yet, or the
+    service's transaction rolled back.
+    """
+    if isinstance(exc, RequestDataTooBig):
+        limit = settings.DATA_UPLOAD_MAX_MEMORY_SIZE
+        return JsonResponse(
+            {"detail": f"The request body is too large (at most {limit} bytes)."},
+            status=status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        )
+    if isinstance(exc, TooManyFieldsSent):
+        limit = settings.DATA_UPLOAD_MAX_NUMBER_FIELDS
+        return JsonResponse(
+            {"detail": f"Too many form fields (at most {limit}); send a JSON body instead."},
+            status=status.HTTP_400_BAD_REQUEST,
+        )
+    if isinstance(exc, TooManyFilesSent):
+        limit = settings.DATA_UPLOAD_MAX_NUMBER_FILES
+        return JsonResponse(
+            {"detail": f"Too many files (at most {limit})."}, status=status.HTTP_400_BAD_REQUEST
+        )
+    if isinstance(exc, SuspiciousOperation):
+        logger.warning("Suspicious API request: %s", exc)
+        return JsonResponse({"detail": "Bad request."}, status=status.HTTP_400_BAD_REQUEST)
+    if isinstance(exc, DjangoValidationError):
+        body = (
+            exc.message_dict
+            if hasattr(exc, "error_dict")
+            else {"non_field_errors": list(exc.messages)}
+        )
+        return JsonResponse(body, status=status.HTTP_400_BAD_REQUEST)
+    return None
+
+
 def exception_handler(exc: Exception, context: dict[str, Any]):
-    """DRF's handler, plus a JSON 500 (no traceback) for anything it does not know."""
+    """DRF's handler, then Django's request errors as 4xx, then a JSON 500 (no traceback)
+    for anything else."""
     response = drf_exception_handler(exc, context)
+    if response is None:
+        response = _django_error_response(exc)
     if response is None:
         logger.exception("Unhandled error in API view", exc_info=exc)
         return JsonResponse(
