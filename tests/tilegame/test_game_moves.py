@@ -305,6 +305,7 @@ def test_malformed_bodies_are_400_naming_the_field_and_count_nothing(player):
         ("seed", -1),
         ("seed", "x"),
         ("start", -1),
+        ("start", 2**70),  # was a 500: too large to store with the refusal
         ("actions", "chain"),
         ("actions", [1, 2]),
         ("digest", "abc"),

@@ -6,6 +6,10 @@ from rest_framework import serializers
 
 from . import conf
 
+# No session gets anywhere near this many actions; a larger ``start`` could not even be
+# stored with a refusal (it was a 500 before this bound).
+MAX_START = 1_000_000_000
+
 
 class SessionCreateSerializer(serializers.Serializer):
     attribute_group = serializers.CharField(
@@ -18,7 +22,9 @@ class SessionCreateSerializer(serializers.Serializer):
 class MovesSerializer(serializers.Serializer):
     seed = serializers.IntegerField(min_value=0, max_value=2**32 - 1)
     start = serializers.IntegerField(
-        min_value=0, help_text="Index of the first action in the session's action log."
+        min_value=0,
+        max_value=MAX_START,
+        help_text="Index of the first action in the session's action log.",
     )
     actions = serializers.ListField(
         child=serializers.DictField(), allow_empty=True, help_text="Engine actions, in order."
