@@ -1,0 +1,98 @@
+"""The pages as a person sees them in Chromium: nothing wider than a phone, no console errors
+(a missing favicon was one on every page), the build palette drawn right."""
+
+from __future__ import annotations
+
+from datetime import timedelta
+from decimal import Decimal
+
+import pytest
+from django.utils import timezone
+
+from crowdplatform.accounts.services import requester_create
+from hits.models import Assignment
+from hits.services import HitItem, campaign_create
+from tests.e2e.conftest import login
+from tests.factories import PASSWORD, UserFactory
+from tilegame.game_models import PlayerStats
+
+pytestmark = [pytest.mark.e2e, pytest.mark.django_db(transaction=True)]
+
+PHONE = {"width": 390, "height": 844}
+HOUSE = {"class_name": "house", "part_names": ["roof", "wall", "window", "door"]}
+
+
+def build_campaign(requester, n_hits: int = 3):
+    return campaign_create(
+        kind="build",
+        title="Build a rather long-named model for the demonstration robot",
+        reward=Decimal("0.25"),
+        assignments_per_hit=1,
+        assignment_duration=timedelta(minutes=30),
+        lifetime=timedelta(days=3),
+        auto_approval_delay=timedelta(days=3),
+        config={"data_source": "crowd", "instruction_variant": "concise", "specified": "full"},
+        items=[HitItem(payload=HOUSE) for _ in range(n_hits)],
+        owner_user=requester,
+        publish=True,
+    )
+
+
+@pytest.fixture
+def phone(browser, live_server):
+    context = browser.new_context(
+        base_url=live_server.url, viewport=PHONE, is_mobile=True, has_touch=True
+    )
+    context.set_default_timeout(15000)
+    tab = context.new_page()
+    tab.problems = []
+    tab.on("console", lambda m: m.type == "error" and tab.problems.append(f"{tab.url}: {m.text}"))
+    tab.on("pageerror", lambda e: tab.problems.append(f"{tab.url}: {e}"))
+    yield tab
+    context.close()
+
+
+def test_worker_pages_fit_a_phone_and_log_no_errors(phone):
+    requester = requester_create(username="rita", password=PASSWORD)
+    worker = UserFactory(username="walt")
+    campaign = build_campaign(requester)
+    now = timezone.now()
+    for hit, status in zip(campaign.hits.all(), ("submitted", "approved", "rejected"), strict=True):
+        Assignment.objects.create(
+            hit=hit,
+            worker=worker,
+            status=status,
+            accepted_at=now,
+            deadline=now + timedelta(minutes=30),
+            submitted_at=now,
+            answer={"cells": [1] * 3 + [0] * 78, "title": "", "part_names": HOUSE["part_names"]},
+            reviewed_at=None if status == "submitted" else now,
+            feedback="Thanks" if status != "submitted" else "",
+        )
+    PlayerStats.objects.create(player=worker, level=4, xp=1234, total_score=930, games=2)
+
+    login(phone, "walt", PASSWORD)
+    for url in ("/", "/hits/", "/hits/mine/", "/hits/qualifications/", "/leaderboard/"):
+        phone.goto(url)
+        phone.wait_for_load_state("load")
+        width = phone.evaluate("document.documentElement.scrollWidth")
+        assert width <= PHONE["width"], f"{url} is {width}px wide on a {PHONE['width']}px phone"
+    # the wide table still shows every column: it scrolls inside its panel
+    phone.goto("/hits/mine/")
+    table = phone.locator("#my-work")
+    assert table.evaluate("t => t.scrollWidth > t.clientWidth")
+    assert phone.locator("#my-work th", has_text="Note").count() == 1
+    assert phone.problems == []
+
+
+def test_the_selected_colour_keeps_a_square_swatch(page):
+    requester = requester_create(username="rita", password=PASSWORD)
+    build_campaign(requester, n_hits=1)
+    UserFactory(username="walt")
+    login(page, "walt", PASSWORD)
+    page.goto("/hits/")
+    page.get_by_role("button", name="Accept & work").click()
+    page.wait_for_selector("#build-kind[data-ready='1']")
+    page.click(".palette-btn[data-code='2']")  # yellow: the bold label is the widest
+    box = page.locator(".palette-btn[data-code='2'] .swatch").bounding_box()
+    assert box is not None and abs(box["width"] - box["height"]) < 0.5
