@@ -17,8 +17,9 @@ from django.core.exceptions import (
     TooManyFilesSent,
 )
 from django.core.exceptions import ValidationError as DjangoValidationError
-from django.http import JsonResponse
-from rest_framework import status
+from django.http import Http404, JsonResponse
+from django.urls import Resolver404, resolve
+from rest_framework import exceptions, status
 from rest_framework.pagination import PageNumberPagination
 from rest_framework.routers import DefaultRouter
 from rest_framework.views import exception_handler as drf_exception_handler
@@ -75,11 +76,35 @@ def _django_error_response(exc: Exception) -> JsonResponse | None:
     return None
 
 
+NOT_AUTHENTICATED = (
+    "Authentication credentials were not provided: robot clients send "
+    "'Authorization: Token <token>'; people sign in at /accounts/login/."
+)
+
+
+def _explain(exc: Exception, context: dict[str, Any], response) -> None:
+    """Make DRF's generic messages say what to do (and name no model)."""
+    if isinstance(exc, Http404):
+        # get_object_or_404 says "No Label matches the given query.": the model's name
+        # is ours, not the client's; someone else's object and none at all look the same.
+        response.data = {"detail": "Not found."}
+    elif isinstance(exc, exceptions.NotAuthenticated):
+        response.data = {"detail": NOT_AUTHENTICATED}
+    elif isinstance(exc, exceptions.UnsupportedMediaType):
+        view = context.get("view")
+        parsers = getattr(view, "parser_classes", None) or []
+        accepted = ", ".join(dict.fromkeys(p.media_type for p in parsers))
+        if accepted:
+            response.data = {"detail": f"{exc.detail} This endpoint accepts {accepted}."}
+
+
 def exception_handler(exc: Exception, context: dict[str, Any]):
     """DRF's handler, then Django's request errors as 4xx, then a JSON 500 (no traceback)
     for anything else."""
     response = drf_exception_handler(exc, context)
-    if response is None:
+    if response is not None:
+        _explain(exc, context, response)
+    else:
         response = _django_error_response(exc)
     if response is None:
         logger.exception("Unhandled error in API view", exc_info=exc)
@@ -90,5 +115,17 @@ def exception_handler(exc: Exception, context: dict[str, Any]):
 
 
 def api_not_found(request, *args: Any, **kwargs: Any) -> JsonResponse:
-    """The catch-all under /api/: an unknown URL is a JSON 404, never an HTML page."""
-    return JsonResponse({"detail": "Not found."}, status=status.HTTP_404_NOT_FOUND)
+    """The catch-all under /api/: an unknown URL is a JSON 404, never an HTML page.
+
+    A path that only lacks its trailing slash says so (every API path ends in one).
+    """
+    detail = "Not found."
+    path = request.path_info
+    if not path.endswith("/"):
+        try:
+            match = resolve(path + "/")
+        except Resolver404:
+            match = None
+        if match is not None and match.func is not api_not_found:
+            detail = f"Not found. Did you mean {request.path}/ (API paths end with a slash)?"
+    return JsonResponse({"detail": detail}, status=status.HTTP_404_NOT_FOUND)

@@ -38,6 +38,7 @@ from .serializers import (
     ImageUploadSerializer,
     LabelRequestCreateSerializer,
     LabelRequestSerializer,
+    unknown_group_message,
 )
 
 
@@ -133,7 +134,9 @@ class LabelRequestViewSet(
         if ref:
             group = selectors.attribute_group_resolve(client=self.client, ref=ref)
             if group is None:
-                raise exceptions.ValidationError({"attribute_group": ["Unknown attribute group."]})
+                raise exceptions.ValidationError(
+                    {"attribute_group": [unknown_group_message(self.client, ref)]}
+                )
         qs = selectors.label_requests_of_client(client=self.client, status=wanted, group=group)
         page = self.paginate_queryset(qs)
         serializer = self.get_serializer(page, many=True)

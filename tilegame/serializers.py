@@ -81,6 +81,18 @@ class BBoxField(serializers.Field):
         return list(value)
 
 
+def unknown_group_message(client, ref) -> str:
+    """Which groups the client could have meant (platform groups and its own)."""
+    names = list(
+        selectors.attribute_groups_visible(client=client).values_list("name", flat=True)[:21]
+    )
+    shown = ", ".join(names[:20]) + (", ..." if len(names) > 20 else "")
+    return (
+        f"Unknown attribute group {str(ref)[:64]!r}: give the id or name of one of "
+        f"{shown or 'none yet'} (GET /api/v1/attribute-groups/)."
+    )
+
+
 @extend_schema_field(
     {"oneOf": [{"type": "integer"}, {"type": "string"}], "description": "id or name"}
 )
@@ -90,11 +102,12 @@ class AttributeGroupRefField(serializers.Field):
     default_error_messages = {"unknown": "Unknown attribute group."}
 
     def to_internal_value(self, data):
+        client = _client(self.parent)
         if isinstance(data, bool) or not isinstance(data, int | str) or not str(data).strip():
-            self.fail("unknown")
-        group = selectors.attribute_group_resolve(client=_client(self.parent), ref=data)
+            raise serializers.ValidationError(unknown_group_message(client, data))
+        group = selectors.attribute_group_resolve(client=client, ref=data)
         if group is None:
-            self.fail("unknown")
+            raise serializers.ValidationError(unknown_group_message(client, data))
         return group
 
     def to_representation(self, value):
@@ -203,7 +216,10 @@ class _ImageChoiceMixin(serializers.Serializer):
     def validate_image_id(self, value):
         image = selectors.image_of_client(client=_client(self), image_id=value)
         if image is None:
-            raise serializers.ValidationError("Unknown image.")
+            raise serializers.ValidationError(
+                f"Unknown image {value}: use the id POST /api/v1/images/ gave this client "
+                "(or send the file as image)."
+            )
         return image
 
     def _image_and_box(self, attrs):

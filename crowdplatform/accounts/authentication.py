@@ -20,7 +20,15 @@ class RobotTokenAuthentication(authentication.BaseAuthentication):
 
     def authenticate(self, request):
         header = authentication.get_authorization_header(request).split()
-        if not header or header[0].lower() != self.keyword.lower().encode():
+        if not header:
+            return None
+        if header[0].lower() != self.keyword.lower().encode():
+            # The usual mistakes of a new client; any other scheme (e.g. Basic from a proxy
+            # in front of a staging site) is left alone for the session to authenticate.
+            if header[0].lower() == b"bearer" or len(header) == 1:
+                raise exceptions.AuthenticationFailed(
+                    "Send the token as 'Authorization: Token <token>' (the scheme is Token)."
+                )
             return None
         if len(header) != 2:
             raise exceptions.AuthenticationFailed(

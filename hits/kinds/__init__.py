@@ -80,7 +80,10 @@ def get_kind(name: str) -> HitKind:
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise KindValidationError({"kind": f"unknown HIT kind {name!r}"}) from None
+        known = ", ".join(sorted(_REGISTRY))
+        raise KindValidationError(
+            {"kind": f"unknown HIT kind {name!r} (known kinds: {known})"}
+        ) from None
 
 
 def kind_choices() -> list[tuple[str, str]]:
