@@ -136,12 +136,15 @@ def hit_preview(request: HttpRequest, hit_id: int) -> HttpResponse:
         worker_check_eligible(campaign=hit.campaign, worker=request.user)
     except HitRefused as refusal:
         return _refuse(request, refusal)
-    if Assignment.objects.filter(hit=hit, worker=request.user).exists():
+    done_before = Assignment.objects.filter(hit=hit, worker=request.user).exists()
+    if done_before:
         messages.info(request, "You have already worked on this HIT.")
     return render(
         request,
         "hits/task.html",
-        task_context(hit=hit, assignment=None, preview=True, form_action=""),
+        task_context(
+            hit=hit, assignment=None, preview=True, form_action="", done_before=done_before
+        ),
     )
 
 
