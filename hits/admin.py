@@ -74,14 +74,14 @@ def _config_help() -> str:
 @admin.register(Campaign)
 class CampaignAdmin(admin.ModelAdmin):
     form = CampaignAdminForm
-    list_display = (
+    list_display = (  # progress early: on a laptop the last columns need scrolling
         "title",
-        "kind",
         "status",
+        "progress",
+        "kind",
         "owner_name",
         "reward",
-        "assignments_per_hit",
-        "progress",
+        "per_hit",
         "created_at",
     )
     list_filter = ("status", "kind")
@@ -147,6 +147,15 @@ class CampaignAdmin(admin.ModelAdmin):
             form.base_fields["config"].help_text = _config_help()
         return form
 
+    def get_changeform_initial_data(self, request) -> dict:
+        """A new campaign starts from the usual batch settings (20 min, a week, 3 days)."""
+        return {
+            "assignment_duration": "00:20:00",
+            "lifetime": "7 00:00:00",
+            "auto_approval_delay": "3 00:00:00",
+            **super().get_changeform_initial_data(request),
+        }
+
     def save_model(self, request, obj: Campaign, form, change: bool) -> None:
         if not change and obj.owner_user_id is None and obj.owner_client_id is None:
             obj.owner_user = request.user
@@ -157,6 +166,10 @@ class CampaignAdmin(admin.ModelAdmin):
         if obj.owner_client_id:
             return f"robot {obj.owner_client}"
         return str(obj.owner_user) if obj.owner_user_id else "—"
+
+    @admin.display(description="per HIT", ordering="assignments_per_hit")
+    def per_hit(self, obj: Campaign) -> int:
+        return obj.assignments_per_hit
 
     @admin.display(description="approved · to review / needed")
     def progress(self, obj: Campaign) -> str:

@@ -49,6 +49,14 @@ CAMPAIGN_FORM_FIELDS = [
 ]
 
 
+DURATION_EXAMPLES = {
+    "assignment_duration": "00:20:00 for 20 minutes",
+    "lifetime": "7 00:00:00 for a week",
+    "auto_approval_delay": "3 00:00:00 for three days",
+}
+DURATION_INVALID = "Enter a duration as [days] hours:minutes:seconds, e.g. 00:20:00 or 7 00:00:00."
+
+
 class CampaignAdminForm(forms.ModelForm):
     """The campaign form of the admin: the kind is a choice of the registered kinds and the
     config is validated (and cleaned) by that kind."""
@@ -62,6 +70,10 @@ class CampaignAdminForm(forms.ModelForm):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.fields["kind"].choices = kind_choices()
+        for name, example in DURATION_EXAMPLES.items():
+            field = self.fields[name]
+            field.help_text = f"{field.help_text} Days, then hours:minutes:seconds, e.g. {example}."
+            field.error_messages["invalid"] = DURATION_INVALID
         if self.instance.pk and self.instance.hits.exists():
             self.fields["kind"].disabled = True
             self.fields["kind"].help_text = "The kind cannot change once the campaign has HITs."
