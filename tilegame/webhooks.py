@@ -24,7 +24,11 @@ Target hosts: ``callback_url`` must be ``http`` or ``https``. Unless
 ``TILEGAME_WEBHOOK_ALLOW_PRIVATE`` is true (the default outside production), the host must
 resolve only to public (globally routable) addresses, checked when the request is
 created and again before every attempt -- so a robot client cannot make the server
-POST into its private network.
+POST into its private network. The address actually connected to is checked too, after
+the connection is made and before anything is sent: a name that resolves to a public
+address for the check and to a private one a moment later (DNS rebinding) gets nothing.
+In that mode deliveries ignore ``HTTP(S)_PROXY`` from the environment (a proxy would
+connect on the platform's behalf, out of reach of the check).
 """
 
 from __future__ import annotations
@@ -38,6 +42,9 @@ import socket
 from urllib.parse import urlsplit
 
 import requests
+import requests.adapters
+import urllib3
+import urllib3.connection
 from django.conf import settings
 from django.db import transaction
 from django.utils import timezone
@@ -59,6 +66,75 @@ class WebhookTransientError(Exception):
 
 class CallbackUrlRejected(ValueError):
     """A ``callback_url`` the platform will not POST to; the message says why."""
+
+
+class PrivatePeerRefused(Exception):
+    """The connection reached a non-public address (raised before anything is sent).
+
+    Not an ``OSError``, so neither urllib3 nor requests wraps or retries it.
+    """
+
+
+def _peer_check(sock: socket.socket) -> None:
+    address = ipaddress.ip_address(sock.getpeername()[0].split("%")[0])
+    if isinstance(address, ipaddress.IPv6Address) and address.ipv4_mapped is not None:
+        address = address.ipv4_mapped
+    if not address.is_global:
+        raise PrivatePeerRefused(f"callback_url's host connected to a private address ({address}).")
+
+
+class _PublicHTTPConnection(urllib3.connection.HTTPConnection):
+    def _new_conn(self) -> socket.socket:
+        sock = super()._new_conn()
+        try:
+            _peer_check(sock)
+        except PrivatePeerRefused:
+            sock.close()
+            raise
+        return sock
+
+
+class _PublicHTTPSConnection(urllib3.connection.HTTPSConnection):
+    def _new_conn(self) -> socket.socket:
+        sock = super()._new_conn()
+        try:
+            _peer_check(sock)
+        except PrivatePeerRefused:
+            sock.close()
+            raise
+        return sock
+
+
+class _PublicHTTPPool(urllib3.HTTPConnectionPool):
+    ConnectionCls = _PublicHTTPConnection
+
+
+class _PublicHTTPSPool(urllib3.HTTPSConnectionPool):
+    ConnectionCls = _PublicHTTPSConnection
+
+
+class _PublicOnlyAdapter(requests.adapters.HTTPAdapter):
+    """Connects only to public addresses (see the module docstring)."""
+
+    def init_poolmanager(self, *args, **kwargs) -> None:
+        super().init_poolmanager(*args, **kwargs)
+        self.poolmanager.pool_classes_by_scheme = {
+            "http": _PublicHTTPPool,
+            "https": _PublicHTTPSPool,
+        }
+
+
+def _send(url: str, body: bytes, headers: dict[str, str]) -> requests.Response:
+    """POST once, without redirects; only to public addresses unless private ones are allowed."""
+    with requests.Session() as session:
+        if not allow_private_hosts():
+            session.trust_env = False
+            adapter = _PublicOnlyAdapter()
+            session.mount("http://", adapter)
+            session.mount("https://", adapter)
+        return session.post(
+            url, data=body, headers=headers, timeout=timeout_seconds(), allow_redirects=False
+        )
 
 
 def timeout_seconds() -> float:
@@ -184,13 +260,9 @@ def _post(delivery: WebhookDelivery) -> tuple[str, int | None, str]:
         SIGNATURE_HEADER: signature(secret, body),
     }
     try:
-        response = requests.post(
-            delivery.url,
-            data=body,
-            headers=headers,
-            timeout=timeout_seconds(),
-            allow_redirects=False,
-        )
+        response = _send(delivery.url, body, headers)
+    except PrivatePeerRefused as exc:
+        return "fail", None, str(exc)
     except requests.RequestException as exc:
         return "retry", None, f"{type(exc).__name__}: {exc}"
     code = response.status_code

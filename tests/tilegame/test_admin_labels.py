@@ -143,7 +143,7 @@ def test_retry_action_sends_a_failed_delivery_again(
     label = label_request(robot[0], group, min_matches=1, callback_url="https://r.example.org/h")
     failing = mock.Mock(status_code=410, text="gone")
     with (
-        mock.patch("tilegame.webhooks.requests.post", return_value=failing),
+        mock.patch("tilegame.webhooks._send", return_value=failing),
         django_capture_on_commit_callbacks(execute=True),
     ):
         record(label, "soft", game_session(group))
@@ -153,7 +153,7 @@ def test_retry_action_sends_a_failed_delivery_again(
     assert listing.context["cl"].result_count == 1
     ok = mock.Mock(status_code=204, text="")
     with (
-        mock.patch("tilegame.webhooks.requests.post", return_value=ok) as post,
+        mock.patch("tilegame.webhooks._send", return_value=ok) as post,
         django_capture_on_commit_callbacks(execute=True),
     ):
         response = requester_browser.post(

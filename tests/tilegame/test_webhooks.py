@@ -135,7 +135,7 @@ def test_network_errors_are_retried_with_backoff_then_the_delivery_fails(
         robot[0], group, min_matches=1, callback_url="https://robot.example.org/h"
     )
     with mock.patch(
-        "tilegame.webhooks.requests.post", side_effect=requests.ConnectionError("refused")
+        "tilegame.webhooks._send", side_effect=requests.ConnectionError("refused")
     ) as post:
         _accept(label, group, django_capture_on_commit_callbacks)
     assert post.call_count == WEBHOOK_MAX_RETRIES + 1
@@ -210,7 +210,7 @@ def test_private_hosts_are_refused_where_configured(
     settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = True
     label = label_request(robot[0], group, min_matches=1, callback_url="http://127.0.0.1:9/x")
     settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = False
-    with mock.patch("tilegame.webhooks.requests.post") as post:
+    with mock.patch("tilegame.webhooks._send") as post:
         _accept(label, group, django_capture_on_commit_callbacks)
     post.assert_not_called()
     delivery = WebhookDelivery.objects.get()
@@ -223,3 +223,39 @@ def test_production_default_refuses_private_hosts(settings):
         webhooks.callback_url_check("http://localhost/hook")
     settings.PRODUCTION = False
     webhooks.callback_url_check("http://localhost/hook")  # development: allowed
+
+
+def test_a_name_that_rebinds_to_a_private_address_gets_nothing(
+    robot, group, settings, django_capture_on_commit_callbacks
+):
+    """DNS rebinding: the name looked public when checked, the connection lands on
+    loopback. The connected address is checked before anything is sent."""
+    with Receiver([204]) as receiver:
+        label = label_request(robot[0], group, min_matches=1, callback_url=receiver.url)
+        settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = False
+        with mock.patch("tilegame.webhooks.callback_url_check"):  # fooled by the first answer
+            _accept(label, group, django_capture_on_commit_callbacks)
+    assert receiver.requests == []
+    delivery = WebhookDelivery.objects.get()
+    assert delivery.status == "failed" and delivery.attempts == 1
+    assert "private address (127.0.0.1)" in delivery.last_error
+
+
+@pytest.mark.parametrize(
+    ("peer", "public"),
+    [
+        (("93.184.216.34", 443), True),
+        (("2606:2800:220:1:248:1893:25c8:1946", 443, 0, 0), True),
+        (("10.0.0.7", 80), False),
+        (("::ffff:192.168.1.1", 80, 0, 0), False),
+        (("fe80::1%eth0", 80, 0, 2), False),
+        (("169.254.169.254", 80), False),
+    ],
+)
+def test_the_connected_address_must_be_public(peer, public):
+    sock = mock.Mock(getpeername=mock.Mock(return_value=peer))
+    if public:
+        webhooks._peer_check(sock)
+    else:
+        with pytest.raises(webhooks.PrivatePeerRefused):
+            webhooks._peer_check(sock)
