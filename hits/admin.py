@@ -195,25 +195,32 @@ class CampaignAdmin(admin.ModelAdmin):
     # -- state actions ----------------------------------------------------------------
 
     def _transition(self, request, queryset, service, verb: str) -> None:
-        done, problems = 0, []
+        done, unchanged, problems = 0, [], []
         for campaign in queryset:
             try:
-                done += bool(service(campaign=campaign))
+                if service(campaign=campaign):
+                    done += 1
+                else:
+                    campaign.refresh_from_db(fields=["status"])
+                    unchanged.append(f"“{campaign.title}” is {campaign.status}")
             except CampaignStateError as exc:
                 problems.append(str(exc))
-        self.message_user(request, f"{verb} {done} campaign(s).", messages.SUCCESS)
+        if done or not (unchanged or problems):
+            self.message_user(request, f"{verb} {done} campaign(s).", messages.SUCCESS)
+        for reason in unchanged:
+            self.message_user(request, f"Not {verb.lower()}: {reason}.", messages.WARNING)
         for problem in problems:
             self.message_user(request, f"Not {verb.lower()}: {problem}.", messages.ERROR)
 
-    @admin.action(description="Publish (or resume) selected campaigns")
+    @admin.action(description="Publish (or resume) selected campaigns", permissions=["change"])
     def publish(self, request, queryset) -> None:
         self._transition(request, queryset, campaign_publish, "Published")
 
-    @admin.action(description="Pause selected campaigns")
+    @admin.action(description="Pause selected campaigns", permissions=["change"])
     def pause(self, request, queryset) -> None:
         self._transition(request, queryset, campaign_pause, "Paused")
 
-    @admin.action(description="Finish selected campaigns (for good)")
+    @admin.action(description="Finish selected campaigns (for good)", permissions=["change"])
     def finish(self, request, queryset) -> None:
         self._transition(request, queryset, campaign_finish, "Finished")
 

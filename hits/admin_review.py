@@ -170,7 +170,10 @@ class AssignmentAdmin(admin.ModelAdmin):
         }
         return TemplateResponse(request, "hits/admin/action_form.html", context)
 
-    @admin.action(description="Approve selected submitted assignments (pays the reward)")
+    @admin.action(
+        description="Approve selected submitted assignments (pays the reward)",
+        permissions=["change"],
+    )
     def approve_selected(self, request, queryset) -> None:
         done = sum(assignment_approve(assignment=a) for a in queryset)
         skipped = queryset.count() - done
@@ -181,7 +184,9 @@ class AssignmentAdmin(admin.ModelAdmin):
             messages.SUCCESS if done else messages.WARNING,
         )
 
-    @admin.action(description="Reject selected submitted assignments (with a reason)")
+    @admin.action(
+        description="Reject selected submitted assignments (with a reason)", permissions=["change"]
+    )
     def reject_selected(self, request, queryset) -> HttpResponse | None:
         form = ReasonForm(request.POST if "apply" in request.POST else None)
         if form.is_bound and form.is_valid():
@@ -204,7 +209,7 @@ class AssignmentAdmin(admin.ModelAdmin):
             intro="The workers see this reason. Only submitted assignments are rejected.",
         )
 
-    @admin.action(description="Pay a bonus for selected assignments")
+    @admin.action(description="Pay a bonus for selected assignments", permissions=["change"])
     def bonus_selected(self, request, queryset) -> HttpResponse | None:
         form = BonusForm(request.POST if "apply" in request.POST else None)
         if form.is_bound and form.is_valid():
@@ -219,7 +224,9 @@ class AssignmentAdmin(admin.ModelAdmin):
                     paid += 1
                 except BonusError as exc:
                     problems.append(str(exc))
-            self.message_user(request, f"Paid {paid} bonus(es).", messages.SUCCESS)
+            self.message_user(
+                request, f"Paid {paid} bonus(es).", messages.SUCCESS if paid else messages.WARNING
+            )
             for problem in problems:
                 self.message_user(request, f"No bonus: {problem}.", messages.WARNING)
             return None
@@ -232,7 +239,7 @@ class AssignmentAdmin(admin.ModelAdmin):
             intro="Each selected assignment's worker gets this amount in their ledger.",
         )
 
-    @admin.action(description="Block the workers of selected assignments")
+    @admin.action(description="Block the workers of selected assignments", permissions=["change"])
     def block_workers(self, request, queryset) -> HttpResponse | None:
         form = ReasonForm(request.POST if "apply" in request.POST else None)
         if form.is_bound and form.is_valid():
@@ -248,11 +255,16 @@ class AssignmentAdmin(admin.ModelAdmin):
                     campaign=c, worker=a.worker, reason=form.cleaned_data["reason"]
                 )
                 created += new
-            self.message_user(
-                request,
-                f"Blocked {created} worker(s); they no longer see these campaigns' requester.",
-                messages.SUCCESS,
-            )
+            if created:
+                self.message_user(
+                    request,
+                    f"Blocked {created} worker(s); they no longer see these campaigns' requester.",
+                    messages.SUCCESS,
+                )
+            else:
+                self.message_user(
+                    request, "No new block: these workers were already blocked.", messages.WARNING
+                )
             return None
         return self._intermediate(
             request,
