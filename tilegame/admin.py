@@ -361,7 +361,7 @@ class LabelAdmin(admin.ModelAdmin):
         actions.pop("delete_selected", None)
         return actions
 
-    @admin.action(description="Withdraw the selected open requests")
+    @admin.action(description="Withdraw the selected open requests", permissions=["change"])
     def withdraw(self, request, queryset) -> None:
         done = 0
         for label in queryset.filter(status=Label.Status.REQUEST):
@@ -409,7 +409,7 @@ class WebhookDeliveryAdmin(admin.ModelAdmin):
     def short_error(self, obj: WebhookDelivery) -> str:
         return (obj.last_error[:60] + "…") if len(obj.last_error) > 60 else obj.last_error
 
-    @admin.action(description="Retry the selected deliveries")
+    @admin.action(description="Retry the selected deliveries", permissions=["change"])
     def retry(self, request, queryset) -> None:
         pending = queryset.exclude(status=WebhookDelivery.Status.DELIVERED)
         n = 0

@@ -35,7 +35,7 @@ class RobotClientAdmin(admin.ModelAdmin):
     def active_tokens(self, obj: RobotClient) -> int:
         return obj.tokens.filter(revoked_at__isnull=True).count()
 
-    @admin.action(description="Issue a new token (shown once)")
+    @admin.action(description="Issue a new token (shown once)", permissions=["change"])
     def issue_token(self, request, queryset) -> None:
         for client in queryset:
             raw = robot_token_issue(client=client, label=f"admin:{request.user.get_username()}")
@@ -45,14 +45,14 @@ class RobotClientAdmin(admin.ModelAdmin):
                 messages.WARNING,
             )
 
-    @admin.action(description="Revoke all tokens")
+    @admin.action(description="Revoke all tokens", permissions=["change"])
     def revoke_tokens(self, request, queryset) -> None:
         n = RobotToken.objects.filter(client__in=queryset, revoked_at__isnull=True).update(
             revoked_at=timezone.now()
         )
         self.message_user(request, f"Revoked {n} token(s).")
 
-    @admin.action(description="Mark as verified")
+    @admin.action(description="Mark as verified", permissions=["change"])
     def mark_verified(self, request, queryset) -> None:
         n = queryset.update(verified=True)
         self.message_user(request, f"{n} client(s) verified.")
@@ -69,7 +69,7 @@ class RobotTokenAdmin(admin.ModelAdmin):
     def has_add_permission(self, request) -> bool:
         return False
 
-    @admin.action(description="Revoke selected tokens")
+    @admin.action(description="Revoke selected tokens", permissions=["change"])
     def revoke(self, request, queryset) -> None:
         n = queryset.filter(revoked_at__isnull=True).update(revoked_at=timezone.now())
         self.message_user(request, f"Revoked {n} token(s).")
