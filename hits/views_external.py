@@ -3,6 +3,8 @@
 MTurk shows ``/hits/external/<hit_id>/`` in an iframe with the query parameters
 ``assignmentId``, ``hitId``, ``workerId`` and ``turkSubmitTo``:
 
+* only HITs published with ``mturk_publish`` (with an MTurk id) are found; any other id is
+  a 404, since the page needs no login;
 * ``assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE`` (or no assignmentId): the worker is
   previewing -- the task is shown with its inputs disabled;
 * otherwise (only for HITs published with ``mturk_publish``, whose MTurk id must equal
@@ -81,7 +83,11 @@ def _problem(request: HttpRequest, message: str, status: int) -> HttpResponse:
 @xframe_options_exempt
 @require_http_methods(["GET", "POST"])
 def external_question(request: HttpRequest, hit_id: int) -> HttpResponse:
-    hit = get_object_or_404(HIT.objects.select_related("campaign"), pk=hit_id)
+    # Only HITs published with mturk_publish exist here: anyone may load this page without
+    # signing in, so other HITs (drafts, other owners' campaigns) are not found.
+    hit = get_object_or_404(
+        HIT.objects.select_related("campaign").exclude(mturk_hit_id=""), pk=hit_id
+    )
     params = request.GET
     assignment_id = params.get("assignmentId", "").strip()
     worker_id = params.get("workerId", "").strip()

@@ -29,7 +29,7 @@ def external(hit, **params) -> str:
 
 
 def test_preview_shows_the_task_with_inputs_disabled_and_no_assignment():
-    hit = HITFactory(payload={"question": "Is this a mug?"})
+    hit = HITFactory(payload={"question": "Is this a mug?"}, mturk_hit_id="3X")
     response = Client().get(
         external(hit, assignmentId="ASSIGNMENT_ID_NOT_AVAILABLE", hitId="3X", turkSubmitTo=TURK)
     )
@@ -96,12 +96,20 @@ def test_bad_parameters_are_refused(params, message):
     assert not Assignment.objects.exists()
 
 
-def test_work_is_refused_for_a_hit_not_published_on_mturk():
-    hit = HITFactory()  # no MTurk id: nobody can accept it through the external page
-    response = Client().get(
-        external(hit, assignmentId="A", workerId="W1", turkSubmitTo=TURK, hitId="3ANY")
-    )
-    assert response.status_code == 400 and not Assignment.objects.exists()
+def test_a_hit_not_published_on_mturk_is_not_found_here():
+    """The page needs no login: other HITs (drafts, other owners') are neither shown nor
+    accepted through it."""
+    hit = HITFactory(payload={"question": "Secret draft?"})  # no MTurk id
+    for params in (
+        {"assignmentId": "ASSIGNMENT_ID_NOT_AVAILABLE"},
+        {},
+        {"assignmentId": "A", "workerId": "W1", "turkSubmitTo": TURK, "hitId": "3ANY"},
+    ):
+        response = Client().get(external(hit, **params))
+        assert response.status_code == 404, params
+        assert "Secret draft?" not in response.content.decode()
+    assert Client().post(external(hit, assignmentId="A", workerId="W1")).status_code == 404
+    assert not Assignment.objects.exists()
     assert not get_user_model().objects.filter(username="mturk:W1").exists()
 
 
