@@ -2,7 +2,8 @@
 
 * ``POST /api/v1/imitation/infer/`` -- class and part marginals and the MPE of a grid;
 * ``POST /api/v1/imitation/candidates/`` -- the three candidates (d, sd, vd) to imitate;
-* ``POST /api/v1/imitation/train/`` -- enqueue a new goal model version (202);
+* ``POST /api/v1/imitation/train/`` -- enqueue a new goal model version (202; throttled,
+  see :class:`TrainRateThrottle`);
 * ``GET /api/v1/imitation/models/`` and ``.../models/<version>/`` -- versions and metrics.
 
 Inference and candidates answer 409 while no goal model has been trained.
@@ -10,11 +11,13 @@ Inference and candidates answer 409 while no goal model has been trained.
 
 from __future__ import annotations
 
+from django.conf import settings
 from django.urls import reverse
 from drf_spectacular.utils import OpenApiResponse, extend_schema, inline_serializer
 from rest_framework import generics, serializers, status
 from rest_framework.request import Request
 from rest_framework.response import Response
+from rest_framework.throttling import AnonRateThrottle, UserRateThrottle
 from rest_framework.views import APIView
 
 from crowdplatform.accounts.permissions import IsRobotClientOrStaff
@@ -86,9 +89,20 @@ class CandidatesView(APIView):
         return Response(CandidatesResponseSerializer(result).data)
 
 
+class TrainRateThrottle(UserRateThrottle):
+    """Training is the one costly call a robot client can make: a few per hour per caller
+    (``IMITATION_TRAIN_THROTTLE``, default 12/hour). Over it: 429 with ``Retry-After``."""
+
+    scope = "imitation_train"
+
+    def get_rate(self) -> str:
+        return str(getattr(settings, "IMITATION_TRAIN_THROTTLE", "12/hour"))
+
+
 class TrainView(APIView):
     permission_classes = [IsRobotClientOrStaff]
     serializer_class = TrainRequestSerializer
+    throttle_classes = [AnonRateThrottle, UserRateThrottle, TrainRateThrottle]
 
     @extend_schema(
         tags=_TAGS,
