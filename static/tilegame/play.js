@@ -21,6 +21,11 @@ const ctx = canvas.getContext("2d");
 const statusEl = $("status");
 
 const BATCH = 6; // send at the latest after this many moves
+const BOOSTER_DONE = {
+  shuffle: "Shuffled: the same tiles, new places.",
+  reload: "Reloaded: a fresh board.",
+  remove: "Removed every tile of that type.",
+};
 
 const G = {
   session: null, // the session payload from the server
@@ -189,8 +194,11 @@ function play(action) {
   G.pending.push(action);
   animate(result);
   const ev = result.events;
-  if (result.kind === "clear") {
+  if (action.type === "booster") {
+    setStatus(BOOSTER_DONE[action.name] || "");
+  } else if (result.kind === "clear") {
     popup(result.cells[result.cells.length - 1], `+${result.points}`);
+    if (statusEl.classList.contains("err")) setStatus(""); // the last mistake is no longer news
   } else if (result.kind === "error") {
     G.flash = { cells: action.cells.map(([c, r]) => r * E.COLS + c), colour: "#e04848", t0: performance.now() };
     const names = { no_known: "no known tile", too_many_unknown: "more than one new image", mixed_attributes: "they do not share one attribute" };
@@ -520,6 +528,7 @@ function inspect(i) {
   // Names only while training (every tile is known then); later the image speaks alone.
   $("inspector-label").textContent = E.levelInfo(G.state.level).training && code >= 0 ? G.names[code] : "Which attribute is it?";
   $("inspector").hidden = false;
+  $("inspector-close").focus(); // Enter or Escape closes it from the keyboard
 }
 
 $("inspector-close").addEventListener("click", () => {
@@ -527,6 +536,19 @@ $("inspector-close").addEventListener("click", () => {
 });
 $("inspector").addEventListener("click", (event) => {
   if (event.target === $("inspector")) $("inspector").hidden = true;
+});
+
+// Escape closes the enlarged tile, then leaves the inspect or remove mode.
+document.addEventListener("keydown", (event) => {
+  if (event.key !== "Escape") return;
+  if (!$("inspector").hidden) {
+    $("inspector").hidden = true;
+  } else if (G.mode !== "play") {
+    G.mode = "play";
+    $("inspect-toggle").setAttribute("aria-pressed", "false");
+    setStatus("");
+    refresh();
+  }
 });
 
 $("inspect-toggle").addEventListener("click", () => {
