@@ -85,14 +85,36 @@ def test_worker_pages_fit_a_phone_and_log_no_errors(phone):
     assert phone.problems == []
 
 
-def test_the_selected_colour_keeps_a_square_swatch(page):
+def _fill_yellow(tab) -> None:
+    tab.goto("/hits/")
+    tab.get_by_role("button", name="Accept & work").click()
+    tab.wait_for_selector("#build-kind[data-ready='1']")
+    tab.click(".palette-btn[data-code='2']")  # yellow, selected: the widest label
+    for i in range(15):
+        tab.locator(".build-cell").nth(i).click()
+    assert tab.inner_text("[data-count='2']") == "15"
+
+
+def _palette_problems(tab) -> list[str]:
+    return tab.evaluate(
+        """() => [...document.querySelectorAll('.palette-btn')].flatMap((b) => {
+            const s = b.querySelector('.swatch').getBoundingClientRect();
+            const out = [];
+            if (b.scrollWidth > b.clientWidth) out.push(b.textContent.trim() + ' overflows');
+            if (Math.abs(s.width - s.height) > 0.5) out.push(b.textContent.trim() + ' swatch');
+            return out;
+        })"""
+    )
+
+
+def test_the_palette_labels_fit_their_buttons_on_a_laptop_and_a_phone(page, phone):
     requester = requester_create(username="rita", password=PASSWORD)
-    build_campaign(requester, n_hits=1)
+    build_campaign(requester, n_hits=2)
     UserFactory(username="walt")
+    UserFactory(username="wanda")
     login(page, "walt", PASSWORD)
-    page.goto("/hits/")
-    page.get_by_role("button", name="Accept & work").click()
-    page.wait_for_selector("#build-kind[data-ready='1']")
-    page.click(".palette-btn[data-code='2']")  # yellow: the bold label is the widest
-    box = page.locator(".palette-btn[data-code='2'] .swatch").bounding_box()
-    assert box is not None and abs(box["width"] - box["height"]) < 0.5
+    _fill_yellow(page)
+    assert _palette_problems(page) == []
+    login(phone, "wanda", PASSWORD)
+    _fill_yellow(phone)
+    assert _palette_problems(phone) == []
