@@ -223,9 +223,7 @@ def assignment_task(request: HttpRequest, assignment_id: int) -> HttpResponse:
     expired = _expired_redirect(request, assignment)
     if expired is not None:
         return expired
-    if assignment.status != S.ACCEPTED:
-        messages.info(request, f"This assignment is {assignment.status}.")
-    return _render_task(request, assignment)
+    return _render_task(request, assignment)  # a finished one says its status on the page
 
 
 @login_required
