@@ -79,7 +79,7 @@ def attribute_group_resolve(*, client: RobotClient | None, ref: int | str) -> At
     """A visible group by id (digits) or by name; by name the client's own group wins."""
     groups = attribute_groups_visible(client=client)
     text = str(ref).strip()
-    if text.isdigit():
+    if text.isascii() and text.isdigit():  # "²".isdigit() is true, int("²") fails
         return groups.filter(pk=int(text)).first()
     own = groups.filter(name=text, owner=client).first() if client is not None else None
     return own or groups.filter(name=text, owner__isnull=True).first()

@@ -14,6 +14,7 @@ Input conventions
 from __future__ import annotations
 
 import json
+import re
 from decimal import Decimal
 
 from django.core.exceptions import ValidationError as DjangoValidationError
@@ -26,6 +27,9 @@ from .images import ImageRejected, image_verify
 from .models import Attribute, AttributeGroup, Image, Label
 from .services.labels import MAX_MIN_MATCHES, bbox_check
 from .webhooks import CallbackUrlRejected, callback_url_check
+
+# ASCII digits only: "²".isdigit() is true and "--5" passes lstrip("-"), int() takes neither.
+INTEGER_TEXT = re.compile(r"-?[0-9]+")
 
 
 def _client(serializer: serializers.Serializer):
@@ -67,7 +71,7 @@ class BBoxField(serializers.Field):
                 values.append(item)
             elif isinstance(item, float) and item.is_integer():
                 values.append(int(item))
-            elif isinstance(item, str) and item.strip().lstrip("-").isdigit():
+            elif isinstance(item, str) and INTEGER_TEXT.fullmatch(item.strip()):
                 values.append(int(item.strip()))
             else:
                 self.fail("invalid")

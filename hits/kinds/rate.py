@@ -78,7 +78,7 @@ def _rating(value: Any) -> int | None:
         return None
     if isinstance(value, int):
         return value if LOW <= value <= HIGH else None
-    if isinstance(value, str) and value.strip().isdigit():
+    if isinstance(value, str) and value.strip().isascii() and value.strip().isdigit():
         return _rating(int(value.strip()))
     return None
 
@@ -159,7 +159,8 @@ class RateKind:
         ratings = answer.get("ratings") or {}
         cells = format_html_join(
             "",
-            '<figure style="display:inline-block;margin:4px 8px;text-align:center">{}'
+            '<figure style="display:inline-block;vertical-align:top;width:8.5em;'
+            'margin:4px 6px;text-align:center">{}'
             "<figcaption>{}. {} — <strong>{}</strong> {}</figcaption></figure>",
             (
                 (
@@ -173,7 +174,10 @@ class RateKind:
             ),
         )
         return format_html(
-            '<div class="hit-answer hit-answer-rate"><p><strong>{}</strong></p>{}</div>',
+            # min-width: in the admin's narrow answer column the ten drawings wrap into
+            # rows of four instead of a one-per-line column
+            '<div class="hit-answer hit-answer-rate" style="min-width:40em">'
+            "<p><strong>{}</strong></p>{}</div>",
             payload.get("class_name", ""),
             cells,
         )

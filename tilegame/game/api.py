@@ -83,7 +83,7 @@ class GameSessionViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, views
         pk = str(self.kwargs.get("pk", ""))
         session = (
             selectors.session_of_player(player=self.request.user, session_id=int(pk))
-            if pk.isdigit()
+            if pk.isascii() and pk.isdigit()
             else None
         )
         if session is None:
@@ -151,7 +151,7 @@ class GameSessionViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, views
     def moves(self, request, pk=None):
         body = MovesSerializer(data=request.data)
         body.is_valid(raise_exception=True)
-        if not str(pk).isdigit():
+        if not (str(pk).isascii() and str(pk).isdigit()):
             raise NotFound()
         data = body.validated_data
         try:

@@ -179,7 +179,7 @@ def attribute_resolve(*, group: AttributeGroup, ref: Attribute | str | int, fiel
     text = str(ref).strip()
     qs = group.attributes.all()
     found = qs.filter(name=text).first()
-    if found is None and text.isdigit():
+    if found is None and text.isascii() and text.isdigit():
         found = qs.filter(pk=int(text)).first()
     if found is None:
         raise _invalid(field, f"{text!r} is not an attribute of {group.name!r}.")
