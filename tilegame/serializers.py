@@ -18,7 +18,6 @@ import re
 from decimal import Decimal
 
 from django.core.exceptions import ValidationError as DjangoValidationError
-from drf_spectacular.types import OpenApiTypes
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
@@ -311,6 +310,7 @@ class LabelRequestSerializer(serializers.ModelSerializer):
     counts = serializers.SerializerMethodField()
     wilson_95 = serializers.SerializerMethodField()
     eta_seconds = serializers.SerializerMethodField()
+    callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
     accept_confidence = serializers.DecimalField(
         max_digits=5, decimal_places=4, coerce_to_string=False, read_only=True
     )
@@ -361,7 +361,7 @@ class LabelRequestSerializer(serializers.ModelSerializer):
     def get_wilson_95(self, obj: Label) -> list[float]:
         return selectors.label_wilson_95(obj, self._counts(obj))
 
-    @extend_schema_field(OpenApiTypes.DOUBLE)
+    @extend_schema_field({"type": "number", "format": "double", "nullable": True})
     def get_eta_seconds(self, obj: Label) -> float | None:
         rates = self.context.setdefault("_rates", {})
         if obj.status == Label.Status.REQUEST and obj.group_id not in rates:
