@@ -290,7 +290,7 @@ def grid_html(cells: Sequence[int], *, cell_px: int = 18, label: str = "") -> Sa
         rows.append(format_html("<tr>{}</tr>", tds))
     return format_html(
         '<table class="hit-grid" role="img" aria-label="{}" '
-        'style="border-collapse:collapse;display:inline-table;margin:2px">{}</table>',
+        'style="border-collapse:collapse;display:inline-table;width:auto;margin:2px">{}</table>',
         label or describe_grid(cells),
         mark_safe("".join(rows)),  # noqa: S308 - every row is built by format_html
     )

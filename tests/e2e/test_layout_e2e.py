@@ -118,3 +118,27 @@ def test_the_palette_labels_fit_their_buttons_on_a_laptop_and_a_phone(page, phon
     login(phone, "wanda", PASSWORD)
     _fill_yellow(phone)
     assert _palette_problems(phone) == []
+
+
+def test_the_review_list_draws_ten_rated_models_compactly_and_square(page):
+    from tests.hits.factories_kinds import AssignmentFactory, CampaignFactory, cells_with, rate_hit
+
+    requester = requester_create(username="rita", password=PASSWORD)
+    campaign = CampaignFactory(kind="rate", config={}, owner_user=requester, title="Rate houses")
+    models = {f"house:{i}": cells_with(red=list(range(i + 1)), blue=[40]) for i in range(10)}
+    AssignmentFactory(
+        hit=rate_hit(models, campaign=campaign),
+        status="submitted",
+        reviewed_at=None,
+        answer={"ratings": {key: 1 + i % 5 for i, key in enumerate(models)}},
+    )
+    login(page, "rita", PASSWORD)
+    page.goto("/admin/hits/assignment/?status__exact=submitted")
+    cell = page.locator("#result_list td.field-answer_html")
+    assert cell.locator("table.hit-grid").count() == 10
+    assert cell.bounding_box()["height"] < 700  # rows of drawings, not one tall column
+    for grid in cell.locator("table.hit-grid").all():
+        box = grid.bounding_box()
+        assert (
+            abs(box["width"] - box["height"]) < 3
+        )  # the admin's table width no longer stretches it
