@@ -367,3 +367,45 @@ def test_someone_elses_object_is_404_and_stays_unchanged(
     # the owner does reach it (so the 404 above is about ownership, not a missing row)
     if method == "GET":
         assert call(owner_api, method, concrete(path, pk)).status_code == 200
+
+
+# --- lists and filters show only the caller's own objects ------------------------------------
+
+LISTS = {
+    "/api/v1/images/": "image",
+    "/api/v1/label-requests/": "label_request",
+    "/api/v1/attribute-groups/": "own_group",
+    "/api/v1/campaigns/": "campaign",
+}
+
+
+def test_every_robot_list_is_checked_for_leaks():
+    lists = {path for (method, path), rule in API_RULES.items() if method == "GET"}
+    lists = {p for p in lists if "{" not in p and API_RULES[("GET", p)] == ROBOT}
+    assert lists == set(LISTS)
+
+
+def test_another_clients_lists_and_filters_show_none_of_robot_as_objects(
+    media, robot, robot_api, other_robot_api, worker_client, stranger
+):
+    own = {
+        "image": _image(robot)[0],
+        "label_request": _label_request(robot)[0],
+        "own_group": _own_group(robot)[0],
+        "campaign": _campaign(robot_api)[0],
+    }
+    for path, kind in LISTS.items():
+        mine = {row["id"] for row in robot_api.get(path).json()["results"]}
+        theirs = {row["id"] for row in other_robot_api.get(path).json()["results"]}
+        assert own[kind] in mine and own[kind] not in theirs, path
+    # filtering by robot-a's own group is an unknown group for robot-b
+    group = own["own_group"]
+    response = other_robot_api.get(f"/api/v1/label-requests/?attribute_group={group}")
+    assert response.status_code == 400 and "robot-a-secret" not in response.content.decode()
+    assert robot_api.get(f"/api/v1/label-requests/?attribute_group={group}").status_code == 200
+    # and a player's sessions are listed for that player only
+    session_id, _ = _game_session(worker_client, robot)
+    assert [s["id"] for s in worker_client.get("/api/v1/game/sessions/").json()["results"]] == [
+        session_id
+    ]
+    assert session_client(stranger).get("/api/v1/game/sessions/").json()["results"] == []
