@@ -280,6 +280,12 @@ def qualification_list(request: HttpRequest) -> HttpResponse:
     types = list(QualificationType.objects.filter(is_active=True))
     for qt in types:
         qt.my_score = scores.get(qt.pk)
+        qt.locked = ""  # why the test cannot be taken now (a retake delay, one attempt only)
+        if qt.my_score is not None and not qt.my_score.passed:
+            try:
+                qualification_retake_check(qualification_type=qt, worker=request.user)
+            except HitRefused as refusal:
+                qt.locked = refusal.message
     return render(request, "hits/qualifications.html", {"types": types})
 
 
