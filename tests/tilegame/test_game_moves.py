@@ -180,11 +180,27 @@ def test_an_impossible_chain_is_refused_with_its_index(player):
     assert refusal["index"] == 2
 
 
+def _swapped_digest(player, actions) -> str | None:
+    """The digest after ``actions``, or None if they do not replay at all."""
+    try:
+        state, _ = engine.replay(player.seed, player.codes, actions, player.payload["start_level"])
+    except engine.ReplayError:
+        return None
+    return engine.digest(state)
+
+
 def test_a_tampered_order_is_refused(player, worker):
     player.play_known(4)
     honest = player.body()
-    actions = list(honest["actions"])
-    actions[1], actions[2] = actions[2], actions[1]
+    # Two chains in separate columns may commute (same tiles refilled either way): such a
+    # swap is itself legal and rightly accepted. Tamper with a pair whose order matters.
+    for i in range(len(honest["actions"]) - 1):
+        actions = list(honest["actions"])
+        actions[i], actions[i + 1] = actions[i + 1], actions[i]
+        if _swapped_digest(player, actions) != honest["digest"]:
+            break
+    else:
+        pytest.skip("every swap of this deal replays to the same state")
     before = _snapshot(player.id)
     response = player.api.post(
         f"/api/v1/game/sessions/{player.id}/moves/", {**honest, "actions": actions}, format="json"
