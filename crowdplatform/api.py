@@ -19,7 +19,7 @@ from django.core.exceptions import (
 from django.core.exceptions import ValidationError as DjangoValidationError
 from django.http import Http404, JsonResponse
 from django.urls import Resolver404, resolve
-from rest_framework import exceptions, status
+from rest_framework import exceptions, serializers, status
 from rest_framework.pagination import PageNumberPagination
 from rest_framework.routers import DefaultRouter
 from rest_framework.views import exception_handler as drf_exception_handler
@@ -36,6 +36,31 @@ class Pagination(PageNumberPagination):
     page_size = 50
     page_size_query_param = "page_size"
     max_page_size = 200
+
+
+class RejectUnknownFields:
+    """Serializer mixin: a field the endpoint does not take is a 400 naming it.
+
+    Without it a typo (``min_match``, ``hint``) is dropped silently and the request runs
+    with the default. Put it first among the bases:
+    ``class XSerializer(RejectUnknownFields, serializers.Serializer)``.
+    """
+
+    def to_internal_value(self, data):
+        errors: dict = {}
+        if hasattr(data, "keys"):
+            known = list(self.fields)  # type: ignore[attr-defined]
+            message = f"Unknown field; this endpoint takes {', '.join(known)}."
+            errors = {name: [message] for name in sorted(set(data.keys()) - set(known))}
+        try:
+            value = super().to_internal_value(data)  # type: ignore[misc]
+        except serializers.ValidationError as exc:
+            if not errors or not isinstance(exc.detail, dict):
+                raise
+            raise serializers.ValidationError({**exc.detail, **errors}) from exc
+        if errors:
+            raise serializers.ValidationError(errors)
+        return value
 
 
 def _django_error_response(exc: Exception) -> JsonResponse | None:

@@ -9,6 +9,8 @@ from typing import Any
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
+from crowdplatform.api import RejectUnknownFields
+
 from .kinds import KindValidationError
 from .models import Campaign, QualificationRequirement
 from .selectors import progress_of
@@ -38,7 +40,7 @@ class GoldItemSerializer(serializers.Serializer):
     answer = serializers.JSONField(help_text="The correct answer (validated like a worker's).")
 
 
-class CampaignCreateSerializer(serializers.Serializer):
+class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
     kind = serializers.CharField(max_length=40)
     title = serializers.CharField(max_length=200)
     description = serializers.CharField(allow_blank=True, required=False, default="")

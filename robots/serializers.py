@@ -7,6 +7,7 @@ from typing import Any
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
+from crowdplatform.api import RejectUnknownFields
 from robots.imitation._grids import COLOURS
 from robots.models import GoalModelVersion
 
@@ -98,12 +99,12 @@ class MissingColoursField(serializers.Field):
         return list(value)
 
 
-class InferRequestSerializer(serializers.Serializer):
+class InferRequestSerializer(RejectUnknownFields, serializers.Serializer):
     grid = GridField()
     missing = MissingColoursField(required=False, default=list)
 
 
-class CandidatesRequestSerializer(serializers.Serializer):
+class CandidatesRequestSerializer(RejectUnknownFields, serializers.Serializer):
     grid = GridField()
     class_name = serializers.CharField(
         required=False,
@@ -112,7 +113,7 @@ class CandidatesRequestSerializer(serializers.Serializer):
     )
 
 
-class TrainRequestSerializer(serializers.Serializer):
+class TrainRequestSerializer(RejectUnknownFields, serializers.Serializer):
     campaign_ids = serializers.ListField(
         child=serializers.IntegerField(min_value=1),
         required=False,

@@ -21,6 +21,8 @@ from django.core.exceptions import ValidationError as DjangoValidationError
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
+from crowdplatform.api import RejectUnknownFields
+
 from . import selectors
 from .images import ImageRejected, image_verify
 from .models import Attribute, AttributeGroup, Image, Label
@@ -139,7 +141,7 @@ def _verified_file(value):
         raise serializers.ValidationError(str(exc)) from exc
 
 
-class ImageUploadSerializer(serializers.Serializer):
+class ImageUploadSerializer(RejectUnknownFields, serializers.Serializer):
     file = serializers.FileField(allow_empty_file=False, use_url=False)
 
     def validate_file(self, value):
@@ -193,7 +195,7 @@ class AttributeGroupSerializer(serializers.ModelSerializer):
         return obj.owner_id is None
 
 
-class AttributeGroupCreateSerializer(serializers.Serializer):
+class AttributeGroupCreateSerializer(RejectUnknownFields, serializers.Serializer):
     name = serializers.CharField(max_length=64)
     description = serializers.CharField(required=False, allow_blank=True, max_length=2000)
     attributes = AttributeSerializer(many=True)
@@ -237,7 +239,7 @@ class _ImageChoiceMixin(serializers.Serializer):
             raise serializers.ValidationError(exc.message_dict) from exc
 
 
-class LabelRequestCreateSerializer(_ImageChoiceMixin):
+class LabelRequestCreateSerializer(RejectUnknownFields, _ImageChoiceMixin):
     attribute_group = AttributeGroupRefField()
     bbox = BBoxField()
     hints = HintsField(required=False)
@@ -273,7 +275,7 @@ class LabelRequestCreateSerializer(_ImageChoiceMixin):
         return attrs
 
 
-class GroundTruthCreateSerializer(_ImageChoiceMixin):
+class GroundTruthCreateSerializer(RejectUnknownFields, _ImageChoiceMixin):
     bbox = BBoxField()
     attribute = serializers.CharField(max_length=64)
 

@@ -97,3 +97,40 @@ def test_an_unknown_kind_lists_the_known_ones(robot_api):
     assert response.status_code == 400
     assert "unknown HIT kind 'built' (known kinds: " in response.json()["kind"][0]
     assert "build" in response.json()["kind"][0]
+
+
+@pytest.mark.parametrize(
+    ("path", "body", "typo"),
+    [
+        ("/api/v1/label-requests/", {"attribute_group": "stiffness", "min_match": 3}, "min_match"),
+        ("/api/v1/campaigns/", {"kind": "build", "assignments": 3}, "assignments"),
+        ("/api/v1/attribute-groups/", {"name": "g", "attribute": ["a", "b"]}, "attribute"),
+        ("/api/v1/imitation/infer/", {"grid": [0] * 81, "mising": ["red"]}, "mising"),
+        ("/api/v1/imitation/candidates/", {"grid": [0] * 81, "class": "car"}, "class"),
+        ("/api/v1/imitation/train/", {"campaigns": [1]}, "campaigns"),
+    ],
+)
+def test_a_misspelt_field_is_a_400_naming_it_not_silently_ignored(
+    robot, robot_api, path, body, typo
+):
+    from tilegame.models import AttributeGroup, Label
+
+    robot[0].verified = True
+    robot[0].save(update_fields=["verified"])
+    platform_group("stiffness")
+    groups = AttributeGroup.objects.count()
+    response = robot_api.post(path, body, format="json")
+    assert response.status_code == 400, response.content
+    message = response.json()[typo][0]
+    assert message.startswith("Unknown field; this endpoint takes ")
+    assert not Label.objects.exists() and AttributeGroup.objects.count() == groups
+
+
+def test_a_multipart_request_with_its_file_is_not_an_unknown_field(robot_api):
+    from tests.tilegame.factories import upload_file
+
+    platform_group("stiffness")
+    form = {"attribute_group": "stiffness", "bbox": "0,0,4,4", "image": upload_file()}
+    assert robot_api.post("/api/v1/label-requests/", form, format="multipart").status_code == 201
+    bad = robot_api.post("/api/v1/images/", {"image": upload_file()}, format="multipart")
+    assert bad.status_code == 400 and "image" in bad.json() and "file" in bad.json()
