@@ -134,3 +134,10 @@ def test_a_multipart_request_with_its_file_is_not_an_unknown_field(robot_api):
     assert robot_api.post("/api/v1/label-requests/", form, format="multipart").status_code == 201
     bad = robot_api.post("/api/v1/images/", {"image": upload_file()}, format="multipart")
     assert bad.status_code == 400 and "image" in bad.json() and "file" in bad.json()
+
+
+def test_an_unknown_session_status_filter_is_a_400(worker_client):
+    response = worker_client.get("/api/v1/game/sessions/?status=playing")
+    assert response.status_code == 400
+    assert response.json()["status"][0].startswith("Choose one of active")
+    assert worker_client.get("/api/v1/game/sessions/?status=active").status_code == 200

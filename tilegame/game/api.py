@@ -77,6 +77,9 @@ class GameSessionViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, views
         if getattr(self, "swagger_fake_view", False):  # schema generation
             return GameSession.objects.none()
         status_filter = self.request.query_params.get("status") or None
+        choices = [c[0] for c in GameSession.Status.choices]
+        if status_filter is not None and status_filter not in choices:
+            raise ValidationError({"status": [f"Choose one of {', '.join(choices)}."]})
         return selectors.sessions_of_player(player=self.request.user, status=status_filter)
 
     def get_object(self) -> GameSession:
