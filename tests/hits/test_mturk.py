@@ -82,6 +82,10 @@ def test_accept_submit_and_autopost_to_turk_submit_to():
     ("params", "message"),
     [
         ({"turkSubmitTo": "https://evil.example"}, "turkSubmitTo"),
+        ({"turkSubmitTo": "https://www.mturk.com@evil.example"}, "turkSubmitTo"),
+        ({"turkSubmitTo": "https://www.mturk.com.evil.example"}, "turkSubmitTo"),
+        ({"turkSubmitTo": "http://www.mturk.com"}, "turkSubmitTo"),
+        ({"turkSubmitTo": "javascript:alert(1)//www.mturk.com"}, "turkSubmitTo"),
         ({"workerId": ""}, "workerId"),
         ({"workerId": "W<script>"}, "workerId"),
         ({"hitId": "OTHER"}, "another HIT"),
