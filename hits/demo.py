@@ -88,7 +88,8 @@ def _campaign(ctx, *, title: str, kind: str, owner: dict[str, Any], **fields: An
         **owner,
         **fields,
     )
-    ctx.say(f"HITs: campaign “{title}” ({kind}) with {campaign.hits.count()} HITs.")
+    n = campaign.hits.count()
+    ctx.say(f"HITs: campaign “{title}” ({kind}) with {n} HIT{'s' if n != 1 else ''}.")
     return campaign
 
 

@@ -15,10 +15,10 @@ from .models import RobotClient, RobotToken, WorkerProfile, hash_token
 REQUESTERS_GROUP = "requesters"
 # Apps whose models requesters manage in the admin.
 REQUESTER_APPS = ("hits", "tilegame", "robots")
-# Models of other apps that requesters may look at or act on.
+# Models of other apps that requesters may look at or act on. Not auth.User: like
+# Mechanical Turk, a requester knows workers by name and id, never their email address.
 REQUESTER_EXTRA = {
     "accounts": ("view_robotclient", "view_robottoken", "view_workerprofile"),
-    "auth": ("view_user",),
 }
 LAST_USED_RESOLUTION = timedelta(seconds=60)
 

@@ -32,7 +32,8 @@ def signup(request):
             display_name=form.cleaned_data.get("display_name", ""),
         )
         login(request, user, backend="django.contrib.auth.backends.ModelBackend")
-        messages.success(request, f"Welcome, {user.get_username()}! Your account is ready.")
+        name = form.cleaned_data.get("display_name") or user.get_username()
+        messages.success(request, f"Welcome, {name}! Your account is ready.")
         return redirect("profile")
     return render(request, "accounts/signup.html", {"form": form})
 

@@ -23,7 +23,7 @@ def test_signup_creates_account_and_logs_in():
     )
     assert response.status_code == 200
     assert response.context["user"].username == "newbie"
-    assert b"New Bee" in response.content
+    assert "Welcome, New Bee!" in response.content.decode()
     assert get_user_model().objects.get(username="newbie").profile.display_name == "New Bee"
 
 
@@ -95,5 +95,7 @@ def test_requester_can_use_the_admin_and_sees_robot_clients(db):
     browser.force_login(requester)
     assert browser.get("/admin/").status_code == 200
     assert browser.get("/admin/accounts/robotclient/").status_code == 200
-    # A requester is not a superuser: user management stays out of reach.
+    # A requester is not a superuser: user management, and workers' email addresses,
+    # stay out of reach.
     assert browser.get("/admin/auth/user/add/").status_code == 403
+    assert browser.get("/admin/auth/user/").status_code == 403
