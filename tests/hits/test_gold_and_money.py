@@ -73,6 +73,17 @@ def test_repeated_wrong_gold_declares_a_spammer(worker):
     assert exc.value.code == "blocked"
 
 
+def test_wrong_gold_for_another_requester_does_not_count(worker):
+    """The gold record is per requester: mistakes made elsewhere block nobody here."""
+    elsewhere = CampaignFactory(spam_min_gold=2, spam_max_error_rate=Decimal("0.5"))
+    campaign = CampaignFactory(spam_min_gold=2, spam_max_error_rate=Decimal("0.5"))
+    do(HITFactory(campaign=elsewhere, is_gold=True, gold_answer=GOLD_YES), worker, "no")
+    do(HITFactory(campaign=campaign, is_gold=True, gold_answer=GOLD_YES), worker, "no")
+    # one wrong of one gold answer per requester: below spam_min_gold for both
+    assert not WorkerBlock.objects.exists()
+    assert not Assignment.objects.filter(status=S.REJECTED).exists()
+
+
 def test_blank_work_is_refused(worker, monkeypatch):
     monkeypatch.setattr(YESNO, "validate_answer", lambda a, p, c: {"value": "", "comment": ""})
     a = assignment_accept(hit=HITFactory(), worker=worker)
