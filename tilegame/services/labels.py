@@ -242,6 +242,18 @@ def _image_for(*, client: RobotClient | None, image: Image | None, upload) -> Im
     return image
 
 
+def _image_and_box(
+    *, client: RobotClient | None, image: Image | None, upload, bbox: Sequence[int]
+) -> tuple[Image, list[int]]:
+    """The label's image and its checked box; a new upload is stored only if the box fits."""
+    if upload is not None and image is None:
+        verified = _verified(upload, "image")
+        box = bbox_check(bbox, verified.width, verified.height)
+        return _image_for(client=client, image=None, upload=verified), box
+    stored = _image_for(client=client, image=image, upload=upload)
+    return stored, bbox_check(bbox, stored.width, stored.height)
+
+
 # --- labels ------------------------------------------------------------------------------
 
 
@@ -280,13 +292,7 @@ def label_request_create(
             callback_url_check(callback_url)
         except CallbackUrlRejected as exc:
             raise _invalid("callback_url", str(exc)) from exc
-    if upload is not None and image is None:
-        verified = _verified(upload, "image")
-        box = bbox_check(bbox, verified.width, verified.height)
-        stored = _image_for(client=client, image=None, upload=verified)
-    else:
-        stored = _image_for(client=client, image=image, upload=upload)
-        box = bbox_check(bbox, stored.width, stored.height)
+    stored, box = _image_and_box(client=client, image=image, upload=upload, bbox=bbox)
     label = Label.objects.create(
         image=stored,
         group=group,
@@ -322,13 +328,7 @@ def ground_truth_create(
     elif group.owner_id != owner.pk or not owner.verified:
         raise PermissionError("Only the group's verified owner may add ground truth.")
     resolved = attribute_resolve(group=group, ref=attribute, field="attribute")
-    if upload is not None and image is None:
-        verified = _verified(upload, "image")
-        box = bbox_check(bbox, verified.width, verified.height)
-        stored = _image_for(client=owner, image=None, upload=verified)
-    else:
-        stored = _image_for(client=owner, image=image, upload=upload)
-        box = bbox_check(bbox, stored.width, stored.height)
+    stored, box = _image_and_box(client=owner, image=image, upload=upload, bbox=bbox)
     return Label.objects.create(
         image=stored,
         group=group,
