@@ -45,10 +45,16 @@ def session_of_player(*, player, session_id: int) -> GameSession | None:
     return sessions_of_player(player=player).filter(pk=session_id).first()
 
 
-def session_tiles_public(session: GameSession) -> list[dict[str, str]]:
-    """The tile set as the client sees it: ``{"attribute": name}`` or ``{"token": t}``."""
+def session_tiles_public(
+    session: GameSession, names: list[str] | None = None
+) -> list[dict[str, str]]:
+    """The tile set as the client sees it: ``{"attribute": name}`` or ``{"token": t}``.
+
+    ``names`` is :func:`attribute_names` of the session, when the caller has read it.
+    """
     play = session.play_state
-    names = attribute_names(play)
+    if names is None:
+        names = attribute_names(play)
     codes = play.tiles
     tokens = dict(SessionTile.objects.filter(session=session).values_list("index", "token"))
     out = []
@@ -83,6 +89,7 @@ def session_payload(session: GameSession) -> dict[str, Any]:
     atlas = session_atlas(play)
     names = attribute_names(play)
     state = json.loads(play.state_json)
+    info = engine.level_info(play.level)
     return {
         "id": session.pk,
         "status": session.status,
@@ -90,7 +97,7 @@ def session_payload(session: GameSession) -> dict[str, Any]:
         "seed": session.seed,
         "start_level": play.start_level,
         "board": {"columns": engine.COLS, "rows": engine.ROWS},
-        "tiles": session_tiles_public(session),
+        "tiles": session_tiles_public(session, names),
         "attributes": names,
         "atlas": {
             "url": atlas.url,
@@ -101,10 +108,10 @@ def session_payload(session: GameSession) -> dict[str, Any]:
             "height": atlas.height,
         },
         "level": play.level,
-        "level_info": engine.level_info(play.level),
-        "target": engine.level_info(play.level)["target"],
-        "error_limit": engine.level_info(play.level)["error_limit"],
-        "boosters": engine.level_info(play.level)["boosters"],
+        "level_info": info,
+        "target": info["target"],
+        "error_limit": info["error_limit"],
+        "boosters": info["boosters"],
         "phase": play.phase,
         "score": play.score,
         "total": play.total,
