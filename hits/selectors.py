@@ -6,7 +6,18 @@ from dataclasses import dataclass
 from decimal import Decimal
 from typing import Any
 
-from django.db.models import Count, Exists, F, IntegerField, OuterRef, Q, QuerySet, Subquery, Sum
+from django.db.models import (
+    Count,
+    Exists,
+    F,
+    IntegerField,
+    Min,
+    OuterRef,
+    Q,
+    QuerySet,
+    Subquery,
+    Sum,
+)
 from django.db.models.functions import Coalesce
 from django.utils import timezone
 
@@ -80,7 +91,8 @@ class CampaignOffer:
     campaign: Campaign
     available: int
     requester: str
-    preview_hit: HIT | None = None
+    #: The HIT the Preview button shows: the one :func:`hit_next_for` would give.
+    preview_hit_id: int | None = None
 
 
 def requester_name(campaign: Campaign) -> str:
@@ -107,19 +119,31 @@ def campaigns_available_for(*, worker: Any) -> list[CampaignOffer]:
     eligible = [c for c in campaigns if not unmet_requirements(campaign=c, record=record)]
     if not eligible:
         return []
-    counts = dict(
+    rows = (
         hits_open_for(
             worker=worker, campaigns=Campaign.objects.filter(pk__in=[c.pk for c in eligible])
         )
         .order_by()
         .values("campaign")
-        .annotate(n=Count("pk"))
-        .values_list("campaign", "n")
+        .annotate(
+            n=Count("pk"),
+            first_plain=Min("pk", filter=Q(is_gold=False)),
+            first_gold=Min("pk", filter=Q(is_gold=True)),
+        )
+        .values_list("campaign", "n", "first_plain", "first_gold")
     )
+    # one query for every campaign's count and preview HIT (hit_next_for's order:
+    # the oldest plain HIT, else the oldest gold one)
+    open_hits = {campaign: (n, plain or gold) for campaign, n, plain, gold in rows}
     return [
-        CampaignOffer(campaign=c, available=counts[c.pk], requester=requester_name(c))
+        CampaignOffer(
+            campaign=c,
+            available=open_hits[c.pk][0],
+            requester=requester_name(c),
+            preview_hit_id=open_hits[c.pk][1],
+        )
         for c in eligible
-        if counts.get(c.pk)
+        if c.pk in open_hits
     ]
 
 

@@ -106,8 +106,6 @@ def task_context(
 @require_GET
 def hit_list(request: HttpRequest) -> HttpResponse:
     offers = campaigns_available_for(worker=request.user)
-    for offer in offers:
-        offer.preview_hit = hit_next_for(worker=request.user, campaign=offer.campaign)
     active = (
         assignments_of_worker(worker=request.user)
         .filter(status=S.ACCEPTED, deadline__gte=timezone.now())

@@ -8,7 +8,9 @@ from decimal import Decimal
 
 import pytest
 from django.contrib.messages import get_messages
+from django.db import connection
 from django.test import Client
+from django.test.utils import CaptureQueriesContext
 from django.utils import timezone
 
 from hits.models import Assignment, QualificationRequirement
@@ -46,6 +48,33 @@ def test_list_groups_hits_by_campaign_with_reward_time_and_count(web):
     assert "Is it even?" in page and "Draft one" not in page
     assert "$0.25" in page and "10 min" in page
     assert '<dd class="hit-available">3</dd>' in page
+
+
+def test_preview_shows_the_hit_accept_would_give_in_a_query_count_not_growing_with_campaigns(
+    web, worker
+):
+    gold_answer = {"value": "yes", "comment": ""}
+
+    def campaign_with_hits() -> list[int]:
+        campaign = CampaignFactory()
+        gold = HITFactory(campaign=campaign, is_gold=True, gold_answer=gold_answer)
+        return [gold.pk, *(h.pk for h in HITFactory.create_batch(2, campaign=campaign))]
+
+    gold, plain, second = campaign_with_hits()
+    with CaptureQueriesContext(connection) as one:
+        page = web.get("/hits/").content.decode()
+    assert f'href="/hits/{plain}/"' in page and f'href="/hits/{gold}/"' not in page
+    for _ in range(4):
+        campaign_with_hits()
+    with CaptureQueriesContext(connection) as five:
+        assert web.get("/hits/").content.decode().count('class="hit-offer"') == 5
+    assert len(five) == len(one)
+    AssignmentFactory(hit_id=plain, worker=worker)  # taken: the next plain HIT is previewed
+    page = web.get("/hits/").content.decode()
+    assert f'href="/hits/{second}/"' in page and f'href="/hits/{plain}/"' not in page
+    only_gold = CampaignFactory()
+    left = HITFactory(campaign=only_gold, is_gold=True, gold_answer=gold_answer)
+    assert f'href="/hits/{left.pk}/"' in web.get("/hits/").content.decode()
 
 
 def test_preview_accept_submit_flow(web, worker):
