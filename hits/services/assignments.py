@@ -118,7 +118,7 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
     if assignment.deadline < now:
         _expire_if_overdue(assignment, now)
         raise HitRefused("expired", "Time is up: this assignment expired before it was submitted.")
-    if worker_is_blocked(campaign=campaign, worker=assignment.worker):
+    if worker_is_blocked(campaign=campaign, worker=assignment.worker_id):
         raise HitRefused("blocked", "The requester of this campaign does not accept your work.")
     cleaned = get_kind(campaign.kind).validate_answer(answer, hit.payload, campaign.config)
     if is_blank(cleaned):
@@ -132,9 +132,8 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
         )
         if updated != 1:
             raise HitRefused("not_active", "This assignment is no longer active.")
-        assignment.refresh_from_db()
         if hit.is_gold:
-            gold_record(assignment=assignment)
+            gold_record(assignment=assignment)  # reads the submitted row itself
     assignment.refresh_from_db()
     return assignment
 
