@@ -131,7 +131,8 @@ def clean_part_names(value: Any, *, field: str = "part_names") -> list[str]:
     ]
 
 
-def _reject_unknown(data: dict[str, Any], allowed: Sequence[str]) -> None:
+def reject_unknown(data: dict[str, Any], allowed: Sequence[str]) -> None:
+    """Refuse the first (in sorted order) key of ``data`` not in ``allowed``."""
     extra = sorted(set(data) - set(allowed))
     if extra:
         raise KindValidationError({extra[0]: f"unknown field (allowed: {', '.join(allowed)})"})
@@ -143,7 +144,7 @@ def clean_config(config: Any) -> dict[str, Any]:
         config = {}
     if not isinstance(config, dict):
         raise KindValidationError({"config": "must be an object"})
-    _reject_unknown(config, tuple(DEFAULT_CONFIG))
+    reject_unknown(config, tuple(DEFAULT_CONFIG))
     out = {**DEFAULT_CONFIG, **config}
     if out["data_source"] not in DATA_SOURCES:
         raise KindValidationError({"data_source": f"must be one of {', '.join(DATA_SOURCES)}"})
@@ -160,7 +161,7 @@ def clean_payload(payload: Any, config: dict[str, Any]) -> dict[str, Any]:
     """One HIT: what to build. Fully specified HITs give at least one part name."""
     if not isinstance(payload, dict):
         raise KindValidationError({"payload": "must be an object with class_name"})
-    _reject_unknown(payload, ("class_name", "part_names"))
+    reject_unknown(payload, ("class_name", "part_names"))
     class_name = clean_text(
         payload.get("class_name"),
         field="class_name",
@@ -192,7 +193,7 @@ def clean_answer(answer: Any, payload: dict[str, Any], config: dict[str, Any]) -
     """
     if not isinstance(answer, dict):
         raise KindValidationError({"answer": "must be an object with cells, title, part_names"})
-    _reject_unknown(answer, ("cells", "title", "part_names"))
+    reject_unknown(answer, ("cells", "title", "part_names"))
     if "cells" not in answer:
         raise KindValidationError({"cells": "this field is required"})
     cells = clean_grid(answer["cells"])

@@ -19,7 +19,7 @@ from typing import Any
 from django.utils.html import escape, format_html, format_html_join
 
 from hits.kinds import KindValidationError, register
-from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html
+from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html, reject_unknown
 
 MAX_MODELS = 10
 MAX_ID = 100
@@ -42,9 +42,7 @@ def clean_config(config: Any) -> dict[str, Any]:
 def clean_payload(payload: Any) -> dict[str, Any]:
     if not isinstance(payload, dict):
         raise KindValidationError({"payload": "must be an object with class_name and models"})
-    extra = sorted(set(payload) - {"class_name", "models"})
-    if extra:
-        raise KindValidationError({extra[0]: "unknown field (allowed: class_name, models)"})
+    reject_unknown(payload, ("class_name", "models"))
     class_name = clean_text(
         payload.get("class_name"),
         field="class_name",
@@ -87,9 +85,7 @@ def clean_answer(answer: Any, payload: dict[str, Any]) -> dict[str, Any]:
     """Every model of the payload rated with an integer 1..5; no other keys."""
     if not isinstance(answer, dict):
         raise KindValidationError({"answer": "must be an object with ratings"})
-    extra = sorted(set(answer) - {"ratings"})
-    if extra:
-        raise KindValidationError({extra[0]: "unknown field (allowed: ratings)"})
+    reject_unknown(answer, ("ratings",))
     ratings = answer.get("ratings")
     if not isinstance(ratings, dict):
         raise KindValidationError({"ratings": "must map each model id to a rating 1..5"})
