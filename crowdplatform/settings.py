@@ -54,6 +54,9 @@ if not SECRET_KEY:
         )
     SECRET_KEY = "development-only-insecure-key-never-use-in-production-0123456789"  # noqa: S105
 
+if PRODUCTION and SECRET_KEY.startswith("change-me"):
+    raise ImproperlyConfigured("DJANGO_SECRET_KEY is still the .env.example value: set a real one.")
+
 DEBUG = env_bool("DJANGO_DEBUG", not PRODUCTION)
 ALLOWED_HOSTS = env_list(
     "DJANGO_ALLOWED_HOSTS", "" if PRODUCTION else "127.0.0.1,localhost,testserver,[::1]"

@@ -61,3 +61,17 @@ def test_development_default_is_embedded(settings):
     if os.environ.get("DATABASE_URL"):
         pytest.skip("DATABASE_URL is set: this run uses PostgreSQL")
     assert settings.DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3"
+
+
+def test_production_refuses_the_example_secret_key():
+    example = next(
+        line.split("=", 1)[1]
+        for line in (ROOT / ".env.example").read_text().splitlines()
+        if line.startswith("DJANGO_SECRET_KEY=")
+    )
+    result = run_django(
+        {"DJANGO_ENV": "production", "DJANGO_SECRET_KEY": example, "DJANGO_ALLOWED_HOSTS": "a.org"},
+        "check",
+    )
+    assert result.returncode != 0
+    assert ".env.example value" in result.stderr
