@@ -9,6 +9,7 @@ from django.urls import include, path, re_path
 from django.views.static import serve as serve_static
 from drf_spectacular.views import SpectacularAPIView, SpectacularSwaggerView
 
+from crowdplatform.accounts.forms import ThrottledAdminLoginForm
 from crowdplatform.accounts.views import me
 from crowdplatform.api import api_not_found
 from crowdplatform.health import healthz
@@ -19,6 +20,7 @@ APPS_WITH_URLS = ("hits", "tilegame", "robots")
 admin.site.site_header = "crowdplatform — requester workplace"
 admin.site.site_title = "crowdplatform admin"
 admin.site.index_title = "Campaigns, labels and robot clients"
+admin.site.login_form = ThrottledAdminLoginForm
 
 api_v1 = [path("me/", me, name="api-me")]
 for app in APPS_WITH_URLS:

@@ -99,3 +99,35 @@ def test_requester_can_use_the_admin_and_sees_robot_clients(db):
     # stay out of reach.
     assert browser.get("/admin/auth/user/add/").status_code == 403
     assert browser.get("/admin/auth/user/").status_code == 403
+
+
+@pytest.mark.parametrize("url", ["/accounts/login/", "/admin/login/"])
+def test_repeated_failed_logins_are_refused_even_with_the_right_password(
+    settings, worker, password, url
+):
+    settings.LOGIN_FAILURE_LIMIT = 3
+    browser = Client()
+    for _ in range(3):
+        response = browser.post(url, {"username": worker.username, "password": "wrong"})
+        assert "Too many failed" not in response.content.decode()
+    response = browser.post(url, {"username": worker.username, "password": password})
+    assert "Too many failed log-ins" in response.content.decode()
+    assert not response.wsgi_request.user.is_authenticated
+    # Another account from the same address is not affected.
+    other = Client().post(url, {"username": "someone-else", "password": "x"})
+    assert "Too many failed" not in other.content.decode()
+
+
+def test_a_successful_login_clears_the_failure_count(settings, worker, password):
+    settings.LOGIN_FAILURE_LIMIT = 3
+    browser = Client()
+    for _ in range(2):
+        browser.post(reverse("login"), {"username": worker.username, "password": "wrong"})
+    browser.post(reverse("login"), {"username": worker.username, "password": password})
+    browser.post(reverse("logout"))
+    for _ in range(2):
+        browser.post(reverse("login"), {"username": worker.username, "password": "wrong"})
+    response = browser.post(
+        reverse("login"), {"username": worker.username, "password": password}, follow=True
+    )
+    assert response.context["user"].is_authenticated
