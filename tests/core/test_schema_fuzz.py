@@ -30,7 +30,22 @@ CSRF = "qa" * 16  # any 32 alphanumerics: the cookie and the header only have to
 
 
 @pytest.fixture
-def fuzz_world(settings, tmp_path, robot, worker):
+def _keep_test_connection():
+    """Schemathesis calls the WSGI application directly, and Django closes the database
+    connection at the start and end of each request; inside a test that connection holds
+    the test's transaction (PostgreSQL), so, like Django's test client, keep it open."""
+    from django.core.signals import request_finished, request_started
+    from django.db import close_old_connections
+
+    request_started.disconnect(close_old_connections)
+    request_finished.disconnect(close_old_connections)
+    yield
+    request_started.connect(close_old_connections)
+    request_finished.connect(close_old_connections)
+
+
+@pytest.fixture
+def fuzz_world(settings, tmp_path, robot, worker, _keep_test_connection):
     settings.MEDIA_ROOT = tmp_path / "media"
     settings.TILEGAME_IMAGES_PER_ATTRIBUTE = 2
     settings.PASSWORD_HASHERS = ["django.contrib.auth.hashers.MD5PasswordHasher"]
