@@ -10,6 +10,8 @@
 // (pointer events: mouse, pen and touch) through adjacent tiles. Long-press or the
 // Inspect toggle enlarges a tile. window.__game is a small hook for the browser tests.
 
+import { adjacent, drawAtlasTile, roundRect } from "./canvas.js";
+
 const root = document.getElementById("game");
 const E = await import(root.dataset.engine);
 const API = root.dataset.api;
@@ -297,21 +299,7 @@ function layout() {
 }
 
 function drawTileImage(g, tile, x, y, size) {
-  if (!G.atlas || tile < 0) return;
-  const a = G.session.atlas;
-  const sx = (tile % a.columns) * a.tile_size;
-  const sy = Math.floor(tile / a.columns) * a.tile_size;
-  g.drawImage(G.atlas, sx, sy, a.tile_size, a.tile_size, x, y, size, size);
-}
-
-function roundRect(g, x, y, w, h, r) {
-  g.beginPath();
-  g.moveTo(x + r, y);
-  g.arcTo(x + w, y, x + w, y + h, r);
-  g.arcTo(x + w, y + h, x, y + h, r);
-  g.arcTo(x, y + h, x, y, r);
-  g.arcTo(x, y, x + w, y, r);
-  g.closePath();
+  if (G.atlas) drawAtlasTile(g, G.atlas, G.session.atlas, tile, x, y, size);
 }
 
 function centre(i) {
@@ -442,10 +430,6 @@ function cellAt(event, strict) {
   return r * E.COLS + c;
 }
 
-function adjacent(a, b) {
-  return Math.max(Math.abs((a % E.COLS) - (b % E.COLS)), Math.abs(Math.floor(a / E.COLS) - Math.floor(b / E.COLS))) === 1;
-}
-
 canvas.addEventListener("pointerdown", (event) => {
   if (!G.state || !$("overlay").hidden || !$("inspector").hidden) return;
   const i = cellAt(event, false);
@@ -484,7 +468,7 @@ canvas.addEventListener("pointermove", (event) => {
   if (i === last) return;
   if (G.chain.length > 1 && i === G.chain[G.chain.length - 2]) {
     G.chain.pop(); // back along the path
-  } else if (!G.chain.includes(i) && adjacent(i, last)) {
+  } else if (!G.chain.includes(i) && adjacent(i, last, E.COLS)) {
     G.chain.push(i);
   } else {
     return;
