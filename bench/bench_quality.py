@@ -7,7 +7,6 @@ posteriors agree and prints the loop/vectorised time ratio. Not a timed test.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from crowdplatform.quality.dawid_skene import DawidSkene  # noqa: E402
+from tests.quality.dawid_skene_reference import loop_reference  # noqa: E402
 
 
 def synthetic(
@@ -34,44 +34,6 @@ def synthetic(
     return np.stack([items, workers, labels], axis=1)
 
 
-def loop_dawid_skene(
-    answers: np.ndarray, n_classes: int, n_iter: int, alpha: float
-) -> list[list[float]]:
-    """Textbook EM with Python loops over answers (same rules as DawidSkene, tol=0)."""
-    rows = [(int(i), int(w), int(lab)) for i, w, lab in answers]
-    n_i = max(r[0] for r in rows) + 1
-    n_w = max(r[1] for r in rows) + 1
-    post = [[0.0] * n_classes for _ in range(n_i)]
-    for i, _, lab in rows:
-        post[i][lab] += 1
-    post = [[v / sum(p) for v in p] if sum(p) else [1 / n_classes] * n_classes for p in post]
-    answered = {r[0] for r in rows}
-    old = -math.inf
-    for _ in range(n_iter):
-        pc = [alpha + sum(post[i][k] for i in answered) for k in range(n_classes)]
-        prior = [v / sum(pc) for v in pc]
-        cells = [[[alpha] * n_classes for _ in range(n_classes)] for _ in range(n_w)]
-        for i, w, lab in rows:
-            for k in range(n_classes):
-                cells[w][k][lab] += post[i][k]
-        conf = [[[v / sum(row) for v in row] for row in cw] for cw in cells]
-        logp = [[math.log(prior[k]) for k in range(n_classes)] for _ in range(n_i)]
-        for i, w, lab in rows:
-            for k in range(n_classes):
-                logp[i][k] += math.log(conf[w][k][lab])
-        ll = 0.0
-        for i in range(n_i):
-            top = max(logp[i])
-            z = top + math.log(sum(math.exp(v - top) for v in logp[i]))
-            post[i] = [math.exp(v - z) for v in logp[i]]
-            ll += z if i in answered else 0.0
-        improvement = (ll - old) / len(rows)
-        old = ll
-        if improvement < 0.0:
-            break
-    return post
-
-
 def main() -> None:
     n_items = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
     n_classes, n_iter, alpha = 4, 20, 0.01
@@ -82,7 +44,7 @@ def main() -> None:
     vectorised = time.perf_counter() - start
 
     start = time.perf_counter()
-    reference = loop_dawid_skene(answers, n_classes, n_iter, alpha)
+    reference, _ = loop_reference(answers, n_classes, n_iter, 0.0, alpha)
     loop = time.perf_counter() - start
 
     agree = np.allclose(model.posterior_, np.array(reference), atol=1e-8)
