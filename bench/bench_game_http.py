@@ -81,8 +81,8 @@ def prepare(threads: int) -> list[dict[str, Any]]:
 
     from crowdplatform.accounts.models import WorkerProfile
     from crowdplatform.accounts.services import robot_client_create
-    from tilegame import services
-    from tilegame.game_models import PlayerStats
+    from crowdplatform.labels import services
+    from tilegame.models import PlayerStats
 
     def png(colour) -> bytes:
         out = io.BytesIO()
@@ -344,10 +344,10 @@ def main() -> int:
         mv_time, mv_lat = run_clients(args.threads, args.requests, moves)
         from django.db import connections
 
-        from tilegame.game_models import GameSessionState
-        from tilegame.models import Match
+        from crowdplatform.labels.models import Match
+        from tilegame.models import GameSession
 
-        verified = sum(GameSessionState.objects.values_list("actions_verified", flat=True))
+        verified = sum(GameSession.objects.values_list("actions_verified", flat=True))
         recorded = Match.objects.count()
         connections.close_all()
         me_rate = args.requests / me_time

@@ -10,4 +10,4 @@ class CoreConfig(AppConfig):
 
     def ready(self) -> None:
         # Make the Celery app current so @shared_task binds to it in web processes too.
-        from .celery import app  # noqa: F401
+        from crowdplatform.celery import app  # noqa: F401

@@ -27,3 +27,28 @@ app.conf.update(
     timezone="UTC",
 )
 app.autodiscover_tasks()
+
+
+def beat_schedule() -> dict[str, dict]:
+    """Every periodic task, in one place; periods come from settings (docs/settings.md)."""
+    from django.conf import settings
+
+    hits = float(settings.HITS_BEAT_SECONDS)
+    return {
+        "hits: expire overdue assignments": {"task": "hits.expire_assignments", "schedule": hits},
+        "hits: auto-approve submitted work": {"task": "hits.auto_approve", "schedule": hits},
+        "hits: finish expired campaigns": {"task": "hits.finish_campaigns", "schedule": hits},
+        "labels: re-estimate the matching constant c_m": {
+            "task": "labels.matching_constant_estimate",
+            "schedule": float(settings.LABELS_CM_ESTIMATE_SECONDS),
+        },
+        "webhooks: re-enqueue lost deliveries": {
+            "task": "webhooks.sweep",
+            "schedule": float(settings.WEBHOOK_SWEEP_SECONDS),
+        },
+    }
+
+
+@app.on_after_configure.connect
+def _beat(sender, **kwargs) -> None:
+    sender.conf.beat_schedule = beat_schedule()

@@ -17,10 +17,10 @@ BODY_OVERHEAD = 1024 * 1024
 def max_body_bytes() -> int:
     """``REQUEST_MAX_BODY_BYTES``, else the larger of Django's in-memory body limit and the
     image byte limit, plus framing overhead (13 MiB with the defaults)."""
-    configured = getattr(settings, "REQUEST_MAX_BODY_BYTES", None)
+    configured = settings.REQUEST_MAX_BODY_BYTES
     if configured is not None:
         return int(configured)
-    from tilegame.images import max_bytes
+    from crowdplatform.media.images import max_bytes
 
     return max(settings.DATA_UPLOAD_MAX_MEMORY_SIZE or 0, max_bytes()) + BODY_OVERHEAD
 

@@ -24,6 +24,8 @@ from pathlib import Path
 import dj_database_url
 from django.core.exceptions import ImproperlyConfigured
 
+from crowdplatform.core.declare import Setting, bind
+
 BASE_DIR = Path(__file__).resolve().parent.parent
 VAR_DIR = Path(os.environ.get("VAR_DIR", BASE_DIR / "var"))
 
@@ -63,6 +65,360 @@ ALLOWED_HOSTS = env_list(
 )
 CSRF_TRUSTED_ORIGINS = env_list("DJANGO_CSRF_TRUSTED_ORIGINS")
 
+# --- Application settings ---------------------------------------------------------------
+# Every setting the platform's own code reads, declared once: type, default, bounds, the
+# environment variable an operator sets. docs/settings.md is their table (a test keeps it
+# in step); the system check crowdplatform.core.checks validates the values in force.
+_rate = r"^\d+/(s|sec|second|m|min|minute|h|hour|d|day)$"
+
+
+def _rate_check(value: str) -> str | None:
+    import re
+
+    return None if re.match(_rate, value) else f"{value!r} is not a rate such as 120/min"
+
+
+APP_SETTINGS: list[Setting] = [
+    # requests and the API
+    Setting(
+        "REQUEST_MAX_BODY_BYTES",
+        int,
+        None,
+        "Largest request body; a larger declared body is a 413 before any view reads it. Empty: the larger of the JSON and image limits plus 1 MiB (13 MiB).",
+        env="REQUEST_MAX_BODY_BYTES",
+        minimum=1024,
+        nullable=True,
+        group="Requests and API",
+    ),
+    Setting(
+        "API_THROTTLE_ANON",
+        str,
+        "120/min",
+        "Requests per anonymous address.",
+        env="API_THROTTLE_ANON",
+        validate=_rate_check,
+        group="Requests and API",
+    ),
+    Setting(
+        "API_THROTTLE_USER",
+        str,
+        "6000/min",
+        "Requests per signed-in person.",
+        env="API_THROTTLE_USER",
+        validate=_rate_check,
+        group="Requests and API",
+    ),
+    Setting(
+        "API_THROTTLE_ROBOT",
+        str,
+        "6000/min",
+        "Requests per robot client (each robot its own bucket, apart from its owner's).",
+        env="API_THROTTLE_ROBOT",
+        validate=_rate_check,
+        group="Requests and API",
+    ),
+    Setting(
+        "LOGIN_FAILURE_LIMIT",
+        int,
+        10,
+        "Failed log-ins per account and address before both are locked (django-axes).",
+        env="LOGIN_FAILURE_LIMIT",
+        minimum=1,
+        group="Requests and API",
+    ),
+    Setting(
+        "LOGIN_FAILURE_WINDOW",
+        int,
+        900,
+        "Seconds a locked account and address stay locked.",
+        env="LOGIN_FAILURE_WINDOW",
+        minimum=1,
+        group="Requests and API",
+    ),
+    # images
+    Setting(
+        "MEDIA_MAX_IMAGE_BYTES",
+        int,
+        10 * 1024 * 1024,
+        "Largest image upload in bytes.",
+        env="MEDIA_MAX_IMAGE_BYTES",
+        minimum=1,
+        group="Images",
+    ),
+    Setting(
+        "MEDIA_MAX_IMAGE_PIXELS",
+        int,
+        40_000_000,
+        "Most pixels (width × height) of an uploaded image.",
+        env="MEDIA_MAX_IMAGE_PIXELS",
+        minimum=1,
+        group="Images",
+    ),
+    Setting(
+        "MEDIA_MAX_IMAGE_SIDE",
+        int,
+        12_000,
+        "Longest side of an uploaded image in pixels.",
+        env="MEDIA_MAX_IMAGE_SIDE",
+        minimum=1,
+        group="Images",
+    ),
+    # webhooks
+    Setting(
+        "WEBHOOK_TIMEOUT",
+        float,
+        10.0,
+        "Seconds one webhook POST may take.",
+        env="WEBHOOK_TIMEOUT",
+        minimum=0.1,
+        maximum=120,
+        group="Webhooks",
+    ),
+    Setting(
+        "WEBHOOK_MAX_RETRIES",
+        int,
+        8,
+        "Retries of a failing delivery (exponential backoff, at most 30 min apart) before it is failed.",
+        env="WEBHOOK_MAX_RETRIES",
+        minimum=0,
+        maximum=30,
+        group="Webhooks",
+    ),
+    Setting(
+        "WEBHOOK_SWEEP_SECONDS",
+        float,
+        60.0,
+        "Beat period of the sweeper that re-enqueues pending deliveries whose enqueue or worker was lost; also how old such a delivery must be.",
+        env="WEBHOOK_SWEEP_SECONDS",
+        minimum=5,
+        group="Webhooks",
+    ),
+    Setting(
+        "WEBHOOK_ALLOW_PRIVATE_HOSTS",
+        bool,
+        not PRODUCTION,
+        "Allow callback URLs on private addresses (default: on in development only).",
+        env="WEBHOOK_ALLOW_PRIVATE_HOSTS",
+        group="Webhooks",
+    ),
+    # labels
+    Setting(
+        "LABELS_ACTIVE_MINUTES",
+        float,
+        5.0,
+        "A player counts as active this long after their last match or move (eq. 1's players).",
+        env="LABELS_ACTIVE_MINUTES",
+        minimum=0.1,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_MAX_MATCHES_PER_PLAYER",
+        int,
+        None,
+        "Matches one player may add to one label (empty: no cap).",
+        env="LABELS_MAX_MATCHES_PER_PLAYER",
+        minimum=1,
+        nullable=True,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_CM_ESTIMATE_SECONDS",
+        float,
+        300.0,
+        "Beat period of the c_m re-estimation.",
+        env="LABELS_CM_ESTIMATE_SECONDS",
+        minimum=10,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_CM_MIN_MATCHES",
+        int,
+        20,
+        "Matches needed before a live c_m replaces the paper's 0.0241 s⁻¹.",
+        env="LABELS_CM_MIN_MATCHES",
+        minimum=1,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_CM_WINDOW_MINUTES",
+        float,
+        5.0,
+        "Length of one observation window for c_m.",
+        env="LABELS_CM_WINDOW_MINUTES",
+        minimum=0.1,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_CM_WINDOWS",
+        int,
+        12,
+        "Observation windows used for c_m.",
+        env="LABELS_CM_WINDOWS",
+        minimum=1,
+        group="Labels",
+    ),
+    # the game
+    Setting(
+        "TILEGAME_ATTRIBUTES_PER_GAME",
+        int,
+        5,
+        "a_g: attributes per session (seed 001 §4.1); also what the ETA assumes.",
+        env="TILEGAME_ATTRIBUTES_PER_GAME",
+        minimum=1,
+        maximum=20,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_IMAGES_PER_ATTRIBUTE",
+        int,
+        5,
+        "Known images per attribute in a session.",
+        env="TILEGAME_IMAGES_PER_ATTRIBUTE",
+        minimum=1,
+        maximum=50,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_REQUESTS_PER_GAME",
+        int,
+        2,
+        "Open label requests per session.",
+        env="TILEGAME_REQUESTS_PER_GAME",
+        minimum=0,
+        maximum=20,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_HONEYPOTS_PER_GAME",
+        int,
+        1,
+        "Ground-truth images disguised as unknown per session.",
+        env="TILEGAME_HONEYPOTS_PER_GAME",
+        minimum=0,
+        maximum=20,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_MIN_ATTRIBUTES",
+        int,
+        2,
+        "Playable attributes a group needs.",
+        env="TILEGAME_MIN_ATTRIBUTES",
+        minimum=1,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_TILE_SIZE",
+        int,
+        128,
+        "Atlas tile side in pixels.",
+        env="TILEGAME_TILE_SIZE",
+        minimum=16,
+        maximum=512,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_ACTIONS_PER_SECOND",
+        float,
+        3.0,
+        "Plausibility: verified actions may not exceed the burst plus this rate × seconds since the session began.",
+        env="TILEGAME_ACTIONS_PER_SECOND",
+        minimum=0.1,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_ACTION_BURST",
+        int,
+        40,
+        "The burst of that rule.",
+        env="TILEGAME_ACTION_BURST",
+        minimum=0,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_MAX_ACTIONS_PER_BATCH",
+        int,
+        500,
+        "Actions in one submission (a 400 above).",
+        env="TILEGAME_MAX_ACTIONS_PER_BATCH",
+        minimum=1,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_MAX_REFUSALS",
+        int,
+        10,
+        "Refused submissions before the session closes.",
+        env="TILEGAME_MAX_REFUSALS",
+        minimum=1,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_START_LEVEL_CAP",
+        int,
+        3,
+        "A session starts at min(highest level reached, cap).",
+        env="TILEGAME_START_LEVEL_CAP",
+        minimum=1,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_LEVEL_XP",
+        int,
+        100,
+        "XP for clearing a level (plus the points).",
+        env="TILEGAME_LEVEL_XP",
+        minimum=0,
+        group="Game",
+    ),
+    # HITs
+    Setting(
+        "HITS_BEAT_SECONDS",
+        float,
+        60.0,
+        "Beat period of assignment expiry, auto-approval and campaign lifetimes.",
+        env="HITS_BEAT_SECONDS",
+        minimum=1,
+        group="HITs",
+    ),
+    Setting(
+        "MTURK_SUBMIT_HOSTS",
+        list,
+        ["https://www.mturk.com", "https://workersandbox.mturk.com"],
+        "Origins the MTurk page may post answers back to.",
+        env="MTURK_SUBMIT_HOSTS",
+        group="HITs",
+    ),
+    Setting(
+        "MTURK_BASE_URL",
+        str,
+        "",
+        "This site's public https URL, for mturk_publish's ExternalQuestion.",
+        env="MTURK_BASE_URL",
+        group="HITs",
+    ),
+    # learning
+    Setting(
+        "IMITATION_TRAIN_THROTTLE",
+        str,
+        "12/hour",
+        "Training requests per caller.",
+        env="IMITATION_TRAIN_THROTTLE",
+        validate=_rate_check,
+        group="Learning",
+    ),
+    Setting(
+        "IMITATION_TRAIN_TIME_LIMIT",
+        int,
+        600,
+        "Seconds one goal-model training may run (hard limit; the soft one is 30 s less).",
+        env="IMITATION_TRAIN_TIME_LIMIT",
+        minimum=60,
+        group="Learning",
+    ),
+]
+bind(APP_SETTINGS, globals())
+
 INSTALLED_APPS = [
     "django.contrib.admin",
     "django.contrib.auth",
@@ -76,9 +432,12 @@ INSTALLED_APPS = [
     "drf_spectacular_sidecar",
     "crowdplatform",
     "crowdplatform.accounts",
+    "crowdplatform.media",
+    "crowdplatform.webhooks",
+    "crowdplatform.labels",
     "hits",
     "tilegame",
-    "robots",
+    "robots.learning",
 ]
 
 MIDDLEWARE = [
@@ -193,18 +552,19 @@ REST_FRAMEWORK = {
         "rest_framework.parsers.MultiPartParser",
         "rest_framework.parsers.FormParser",
     ],
-    "DEFAULT_PAGINATION_CLASS": "crowdplatform.api.Pagination",
+    "DEFAULT_PAGINATION_CLASS": "crowdplatform.core.api.Pagination",
     "PAGE_SIZE": 50,
     "DEFAULT_THROTTLE_CLASSES": [
         "rest_framework.throttling.AnonRateThrottle",
-        "rest_framework.throttling.UserRateThrottle",
+        "crowdplatform.accounts.throttles.CallerRateThrottle",
     ],
     "DEFAULT_THROTTLE_RATES": {
-        "anon": os.environ.get("API_THROTTLE_ANON", "120/min"),
-        "user": os.environ.get("API_THROTTLE_USER", "6000/min"),
+        "anon": API_THROTTLE_ANON,  # noqa: F821  (bound by bind() above)
+        "user": API_THROTTLE_USER,  # noqa: F821
+        "robot": API_THROTTLE_ROBOT,  # noqa: F821
     },
     "DEFAULT_SCHEMA_CLASS": "drf_spectacular.openapi.AutoSchema",
-    "EXCEPTION_HANDLER": "crowdplatform.api.exception_handler",
+    "EXCEPTION_HANDLER": "crowdplatform.core.api.exception_handler",
     "TEST_REQUEST_DEFAULT_FORMAT": "json",
 }
 SPECTACULAR_SETTINGS = {

@@ -3,6 +3,7 @@ its own prefixes) and API endpoints (``<app>/api_urls.py``, mounted under /api/v
 
 from importlib.util import find_spec
 
+from django.apps import apps
 from django.conf import settings
 from django.contrib import admin
 from django.urls import include, path, re_path
@@ -11,11 +12,9 @@ from drf_spectacular.views import SpectacularAPIView, SpectacularSwaggerView
 
 from crowdplatform.accounts.forms import ThrottledAdminLoginForm
 from crowdplatform.accounts.views import me
-from crowdplatform.api import api_not_found
+from crowdplatform.core.api import api_not_found
 from crowdplatform.health import healthz
 from crowdplatform.views import home
-
-APPS_WITH_URLS = ("hits", "tilegame", "robots")
 
 admin.site.site_header = "crowdplatform — requester workplace"
 admin.site.site_title = "crowdplatform admin"
@@ -23,9 +22,14 @@ admin.site.index_title = "Campaigns, labels and robot clients"
 admin.site.login_form = ThrottledAdminLoginForm
 
 api_v1 = [path("me/", me, name="api-me")]
-for app in APPS_WITH_URLS:
-    if find_spec(f"{app}.api_urls") is not None:
-        api_v1.append(path("", include(f"{app}.api_urls")))
+for config in apps.get_app_configs():
+    if (
+        config.name.startswith(("django.", "rest_framework", "drf_"))
+        or config.name == "crowdplatform"
+    ):
+        continue
+    if find_spec(f"{config.name}.api_urls") is not None:
+        api_v1.append(path("", include(f"{config.name}.api_urls")))
 
 urlpatterns = [
     path("", home, name="home"),
@@ -37,9 +41,14 @@ urlpatterns = [
     path("api/docs/", SpectacularSwaggerView.as_view(url_name="api-schema"), name="api-docs"),
     re_path(r"^api/", api_not_found),
 ]
-for app in APPS_WITH_URLS:
-    if find_spec(f"{app}.urls") is not None:
-        urlpatterns.append(path("", include(f"{app}.urls")))
+for config in apps.get_app_configs():
+    if config.name.startswith(("django.", "rest_framework", "drf_")) or config.name in (
+        "crowdplatform",
+        "crowdplatform.accounts",
+    ):
+        continue
+    if find_spec(f"{config.name}.urls") is not None:
+        urlpatterns.append(path("", include(f"{config.name}.urls")))
 
 if settings.SERVE_MEDIA:
     media_prefix = settings.MEDIA_URL.strip("/")

@@ -19,6 +19,8 @@ from django.template.response import TemplateResponse
 from django.urls import path, reverse
 from django.utils.html import format_html
 
+from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
+
 from .datasets import demonstrations, demonstrations_csv, demonstrations_json
 from .exports import download, export_csv, export_json
 from .forms import CampaignAdminForm, HitUploadForm, QualificationQuestionForm
@@ -47,7 +49,7 @@ from .services import (
 from .uploads import UploadError, parse_upload
 
 
-class QualificationRequirementInline(admin.TabularInline):
+class QualificationRequirementInline(TenantInlineMixin, admin.TabularInline):
     model = QualificationRequirement
     extra = 0
     fields = ("system", "qualification_type", "comparator", "value")
@@ -72,7 +74,7 @@ def _config_help() -> str:
 
 
 @admin.register(Campaign)
-class CampaignAdmin(admin.ModelAdmin):
+class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
     form = CampaignAdminForm
     list_display = (  # progress early: on a laptop the last columns need scrolling
         "title",
@@ -296,7 +298,7 @@ class CampaignAdmin(admin.ModelAdmin):
 
 
 @admin.register(HIT)
-class HITAdmin(admin.ModelAdmin):
+class HITAdmin(TenantAdminMixin, admin.ModelAdmin):
     """HITs are created by upload or the API; here they can be looked at and counted."""
 
     list_display = (
@@ -344,7 +346,7 @@ class HITAdmin(admin.ModelAdmin):
         return f"{live} / {len(statuses)}"
 
 
-class QualificationQuestionInline(admin.StackedInline):
+class QualificationQuestionInline(TenantInlineMixin, admin.StackedInline):
     model = QualificationQuestion
     form = QualificationQuestionForm
     extra = 1
@@ -352,7 +354,7 @@ class QualificationQuestionInline(admin.StackedInline):
 
 
 @admin.register(QualificationType)
-class QualificationTypeAdmin(admin.ModelAdmin):
+class QualificationTypeAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("name", "pass_mark", "retake_delay", "is_active", "question_count", "passed")
     list_filter = ("is_active",)
     search_fields = ("name",)
@@ -377,7 +379,7 @@ class QualificationTypeAdmin(admin.ModelAdmin):
 
 
 @admin.register(QualificationScore)
-class QualificationScoreAdmin(admin.ModelAdmin):
+class QualificationScoreAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("worker", "qualification_type", "score", "passed", "attempts", "taken_at")
     list_filter = ("passed", "qualification_type")
     search_fields = ("worker__username",)
@@ -408,7 +410,7 @@ class QualificationScoreAdmin(admin.ModelAdmin):
 
 
 @admin.register(WorkerBlock)
-class WorkerBlockAdmin(admin.ModelAdmin):
+class WorkerBlockAdmin(TenantAdminMixin, admin.ModelAdmin):
     """Blocks made by the requester or their robots; deleting one unblocks the worker."""
 
     list_display = ("worker", "requester", "reason", "created_at")
@@ -436,7 +438,7 @@ class WorkerBlockAdmin(admin.ModelAdmin):
 
 
 @admin.register(LedgerEntry)
-class LedgerEntryAdmin(admin.ModelAdmin):
+class LedgerEntryAdmin(TenantAdminMixin, admin.ModelAdmin):
     """What the platform owes workers for the requester's campaigns (read-only)."""
 
     list_display = ("created", "worker", "kind", "amount", "campaign", "assignment_id", "reason")

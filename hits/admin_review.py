@@ -16,6 +16,8 @@ from django.urls import path, reverse
 from django.utils.html import format_html
 from django.utils.safestring import mark_safe
 
+from crowdplatform.core.tenancy import TenantAdminMixin
+
 from .exports import export_csv, export_json
 from .forms import BonusForm, ReasonForm
 from .kinds import KindValidationError, get_kind
@@ -57,7 +59,7 @@ class OwnCampaignFilter(admin.SimpleListFilter):
 
 
 @admin.register(Assignment)
-class AssignmentAdmin(admin.ModelAdmin):
+class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = (
         "id",
         "campaign_title",

@@ -21,7 +21,7 @@ from rest_framework.response import Response
 
 from crowdplatform.accounts.permissions import IsRobotClient
 from crowdplatform.accounts.selectors import robot_client_of
-from crowdplatform.api import Pagination
+from crowdplatform.core.api import Pagination
 
 from .kinds import get_kind
 from .models import HIT, Assignment, Campaign

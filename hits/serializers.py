@@ -9,7 +9,7 @@ from typing import Any
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
-from crowdplatform.api import RejectUnknownFields
+from crowdplatform.core.api import RejectUnknownFields
 
 from .kinds import KindValidationError
 from .models import Campaign, QualificationRequirement

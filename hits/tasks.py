@@ -14,10 +14,7 @@ review, never approves, expires or pays anything twice. The period is
 from __future__ import annotations
 
 from celery import shared_task
-from django.conf import settings
 from django.db import DatabaseError, OperationalError
-
-from crowdplatform.celery import app as celery_app
 
 from .services import assignments_auto_approve, assignments_expire_overdue, campaigns_finish_expired
 
@@ -47,20 +44,3 @@ def auto_approve(self) -> int:
 @shared_task(name="hits.finish_campaigns", **TASK_OPTIONS)
 def finish_campaigns(self) -> int:
     return campaigns_finish_expired()
-
-
-def _schedule(sender, **kwargs) -> None:
-    period = float(getattr(settings, "HITS_BEAT_SECONDS", 60.0))
-    sender.add_periodic_task(
-        period, expire_assignments.s(), name="hits: expire overdue assignments"
-    )
-    sender.add_periodic_task(period, auto_approve.s(), name="hits: auto-approve submitted work")
-    sender.add_periodic_task(period, finish_campaigns.s(), name="hits: finish expired campaigns")
-
-
-# The signal fires once, when the app is finalised; if this module is imported after that
-# (autodiscovery late in a process), schedule at once. Adding an entry again overwrites it.
-if celery_app.finalized:
-    _schedule(celery_app)
-else:
-    celery_app.on_after_finalize.connect(_schedule)

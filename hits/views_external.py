@@ -48,7 +48,7 @@ EXTERNAL_BASE = "hits/external_base.html"
 
 
 def submit_hosts() -> tuple[str, ...]:
-    return tuple(getattr(settings, "MTURK_SUBMIT_HOSTS", DEFAULT_SUBMIT_HOSTS))
+    return tuple(settings.MTURK_SUBMIT_HOSTS)
 
 
 def external_submit_url(turk_submit_to: str) -> str | None:

@@ -1,441 +1,90 @@
-"""The requester's workplace for the label system.
-
-Attribute groups with their attributes; images with thumbnails (uploads verified like
-the API's); labels with filters, a confidence bar, the per-attribute counts and the
-match history; platform ground truth added through the same service the API uses;
-webhook deliveries with a *Retry* action; game sessions and the live ``c_m`` estimates.
-"""
+"""Admin for the game's records: sessions with their verified state, refusals, players' stats."""
 
 from __future__ import annotations
 
-from django import forms
-from django.contrib import admin, messages
-from django.core.exceptions import ValidationError
-from django.db.models import Count, Q
-from django.utils.html import format_html
+from django.contrib import admin
 
-from . import services
-from .admin_game import GameSessionStateInline, RefusedSubmissionInline
-from .images import ImageRejected, image_verify
-from .models import (
-    Attribute,
-    AttributeGroup,
-    GameSession,
-    Image,
-    Label,
-    LabelAttributeCount,
-    Match,
-    RateEstimate,
-    WebhookDelivery,
-)
-from .webhooks import delivery_retry
+from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
+from tilegame.models import GameSession, HoneypotResult, PlayerStats, RefusedSubmission
 
 
-def _thumbnail(image: Image | None, bbox: list[int] | None = None, height: int = 56) -> str:
-    if image is None or not image.file:
-        return "—"
-    width = round(height * image.width / image.height)
-    box = ""
-    if bbox is not None:
-        x, y, w, h = bbox
-        box = format_html(
-            '<span style="position:absolute;left:{}%;top:{}%;width:{}%;height:{}%;'
-            'border:2px solid #e11;box-sizing:border-box"></span>',
-            round(100 * x / image.width, 2),
-            round(100 * y / image.height, 2),
-            round(100 * w / image.width, 2),
-            round(100 * h / image.height, 2),
-        )
-    return format_html(
-        '<span style="position:relative;display:inline-block;width:{}px;height:{}px">'
-        '<img src="{}" alt="" style="width:100%;height:100%;object-fit:fill">{}</span>',
-        width,
-        height,
-        image.file.url,
-        box,
-    )
-
-
-class GroupOwnerFilter(admin.SimpleListFilter):
-    title = "owner"
-    parameter_name = "kind"
-
-    def lookups(self, request, model_admin):
-        return [("platform", "platform"), ("client", "a robot client")]
-
-    def queryset(self, request, queryset):
-        if self.value() == "platform":
-            return queryset.filter(owner__isnull=True)
-        if self.value() == "client":
-            return queryset.filter(owner__isnull=False)
-        return queryset
-
-
-class AttributeInline(admin.TabularInline):
-    model = Attribute
-    extra = 1
-    fields = ("name", "supercategory")
-
-
-@admin.register(AttributeGroup)
-class AttributeGroupAdmin(admin.ModelAdmin):
-    list_display = (
-        "name",
-        "owner_display",
-        "attribute_count",
-        "ground_truth",
-        "open_requests",
-        "min_matches",
-        "accept_confidence",
-    )
-    list_filter = (GroupOwnerFilter,)
-    search_fields = ("name", "owner__name")
-    fields = ("name", "description", "owner", "min_matches", "accept_confidence", "created_at")
-    readonly_fields = ("created_at",)
-    inlines = [AttributeInline]
-
-    def get_queryset(self, request):
-        return (
-            super()
-            .get_queryset(request)
-            .select_related("owner")
-            .annotate(
-                n_attributes=Count("attributes", distinct=True),
-                n_truth=Count("labels", filter=Q(labels__status__in=Label.KNOWN), distinct=True),
-                n_open=Count(
-                    "labels", filter=Q(labels__status=Label.Status.REQUEST), distinct=True
-                ),
-            )
-        )
-
-    @admin.display(description="owner", ordering="owner__name")
-    def owner_display(self, obj: AttributeGroup) -> str:
-        return obj.owner.name if obj.owner_id else "platform"
-
-    @admin.display(description="attributes", ordering="n_attributes")
-    def attribute_count(self, obj) -> int:
-        return obj.n_attributes
-
-    @admin.display(description="known labels", ordering="n_truth")
-    def ground_truth(self, obj) -> int:
-        return obj.n_truth
-
-    @admin.display(description="open requests", ordering="n_open")
-    def open_requests(self, obj) -> int:
-        return obj.n_open
-
-
-class ImageUploadForm(forms.ModelForm):
-    upload = forms.FileField(help_text="PNG, JPEG or WebP; stored once per SHA-256.")
-
-    class Meta:
-        model = Image
-        fields: list[str] = []
-
-    def clean_upload(self):
-        try:
-            return image_verify(self.cleaned_data["upload"])
-        except ImageRejected as exc:
-            raise ValidationError(str(exc)) from exc
-
-
-@admin.register(Image)
-class ImageAdmin(admin.ModelAdmin):
-    list_display = ("thumbnail", "short_sha", "size", "format", "size_bytes", "created_at")
-    list_filter = ("format",)
-    search_fields = ("sha256",)
-    readonly_fields = (
-        "preview",
-        "sha256",
-        "format",
-        "width",
-        "height",
-        "size_bytes",
-        "file",
-        "created_at",
-    )
-
-    def get_form(self, request, obj=None, change=False, **kwargs):
-        if obj is None:
-            kwargs["form"] = ImageUploadForm
-        return super().get_form(request, obj, change=change, **kwargs)
-
-    def get_fields(self, request, obj=None):
-        return ["upload"] if obj is None else list(self.readonly_fields)
-
-    def get_readonly_fields(self, request, obj=None):
-        return () if obj is None else self.readonly_fields
-
-    def save_form(self, request, form, change):
-        if change:
-            return form.instance
-        stored, _ = services.image_store(upload=form.cleaned_data["upload"], client=None)
-        return stored  # written by the service; save_model has nothing left to do
-
-    def save_model(self, request, obj, form, change):
-        pass
-
-    def save_related(self, request, form, formsets, change):
-        pass
-
-    @admin.display(description="image")
-    def thumbnail(self, obj: Image) -> str:
-        return _thumbnail(obj)
-
-    @admin.display(description="preview")
-    def preview(self, obj: Image) -> str:
-        return _thumbnail(obj, height=240)
-
-    @admin.display(description="sha256", ordering="sha256")
-    def short_sha(self, obj: Image) -> str:
-        return obj.sha256[:12]
-
-    @admin.display(description="pixels")
-    def size(self, obj: Image) -> str:
-        return f"{obj.width}×{obj.height}"
-
-
-class LabelAttributeCountInline(admin.TabularInline):
-    model = LabelAttributeCount
+class ReadOnlyInline(TenantInlineMixin, admin.TabularInline):
     extra = 0
-    fields = ("attribute", "count")
-    readonly_fields = fields
     can_delete = False
-    verbose_name_plural = "matches per attribute"
 
     def has_add_permission(self, request, obj=None) -> bool:
         return False
 
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False
 
-class MatchInline(admin.TabularInline):
-    model = Match
-    extra = 0
-    fields = ("created_at", "attribute", "player", "game_session", "dedupe_key")
+
+class RefusedSubmissionInline(ReadOnlyInline):
+    model = RefusedSubmission
+    fields = ("created_at", "code", "detail", "index", "start", "actions")
     readonly_fields = fields
-    ordering = ("-created_at", "-id")
-    can_delete = False
-    show_change_link = False
-    verbose_name_plural = "match history"
-
-    def has_add_permission(self, request, obj=None) -> bool:
-        return False
-
-    def get_queryset(self, request):
-        return super().get_queryset(request).select_related("attribute", "player")
-
-
-class GroundTruthForm(forms.ModelForm):
-    """Platform ground truth: a known attribute on a box of a stored image."""
-
-    class Meta:
-        model = Label
-        fields = ["group", "attribute", "image", "bbox_x", "bbox_y", "bbox_w", "bbox_h"]
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.fields["group"].queryset = AttributeGroup.objects.filter(owner__isnull=True)
-        self.fields["attribute"].required = True
-
-    def clean(self):
-        data = super().clean()
-        group, attribute, image = data.get("group"), data.get("attribute"), data.get("image")
-        if group and attribute and attribute.group_id != group.pk:
-            self.add_error("attribute", "Choose an attribute of the group.")
-        box = [data.get(k) for k in ("bbox_x", "bbox_y", "bbox_w", "bbox_h")]
-        if image and None not in box:
-            try:
-                services.bbox_check(box, image.width, image.height)
-            except ValidationError as exc:
-                self.add_error("bbox_w", exc.message_dict["bbox"][0])
-        return data
-
-
-@admin.register(Label)
-class LabelAdmin(admin.ModelAdmin):
-    list_display = (
-        "id",
-        "picture",
-        "group",
-        "status",
-        "attribute",
-        "confidence_bar",
-        "progress",
-        "owner",
-        "created_at",
-    )
-    list_filter = ("status", "group", ("owner", admin.RelatedOnlyFieldListFilter))
-    search_fields = ("=id", "owner__name", "attribute__name")
-    list_select_related = ("group", "attribute", "owner", "image")
-    raw_id_fields = ("image",)
-    actions = ["withdraw"]
-    readonly_fields = (
-        "picture_large",
-        "group",
-        "image",
-        "status",
-        "attribute",
-        "confidence_bar",
-        "matches",
-        "min_matches",
-        "accept_confidence",
-        "bbox_display",
-        "hints",
-        "owner",
-        "callback_url",
-        "created_at",
-        "accepted_at",
-        "withdrawn_at",
-    )
-
-    def get_form(self, request, obj=None, change=False, **kwargs):
-        if obj is None:
-            kwargs["form"] = GroundTruthForm
-        return super().get_form(request, obj, change=change, **kwargs)
-
-    def get_fields(self, request, obj=None):
-        return GroundTruthForm.Meta.fields if obj is None else list(self.readonly_fields)
-
-    def get_readonly_fields(self, request, obj=None):
-        return () if obj is None else self.readonly_fields
-
-    def get_inlines(self, request, obj):
-        return [] if obj is None else [LabelAttributeCountInline, MatchInline]
-
-    def save_form(self, request, form, change):
-        if change:
-            return form.instance
-        data = form.cleaned_data
-        return services.ground_truth_create(
-            group=data["group"],
-            attribute=data["attribute"],
-            image=data["image"],
-            bbox=[data["bbox_x"], data["bbox_y"], data["bbox_w"], data["bbox_h"]],
-        )  # written by the service; save_model has nothing left to do
-
-    def save_model(self, request, obj, form, change):
-        pass
-
-    def save_related(self, request, form, formsets, change):
-        pass
-
-    @admin.display(description="image")
-    def picture(self, obj: Label) -> str:
-        return _thumbnail(obj.image, obj.bbox)
-
-    @admin.display(description="image")
-    def picture_large(self, obj: Label) -> str:
-        return _thumbnail(obj.image, obj.bbox, height=240)
-
-    @admin.display(description="confidence", ordering="confidence")
-    def confidence_bar(self, obj: Label) -> str:
-        share = max(0.0, min(1.0, obj.confidence))
-        colour = "#2a2" if obj.status in Label.KNOWN else "#48c"
-        return format_html(
-            '<span title="{}" style="display:inline-block;width:80px;height:10px;'
-            'background:#ddd;border-radius:3px;overflow:hidden;vertical-align:middle">'
-            '<span style="display:block;height:100%;width:{}%;background:{}"></span></span> {}',
-            f"{share:.3f}",
-            round(100 * share, 1),
-            colour,
-            f"{100 * share:.0f} %",
-        )
-
-    @admin.display(description="matches / min", ordering="matches")
-    def progress(self, obj: Label) -> str:
-        if obj.status == Label.Status.GROUND_TRUTH:
-            return "—"
-        return f"{obj.matches} / {obj.min_matches}"
-
-    @admin.display(description="bounding box [x, y, w, h]")
-    def bbox_display(self, obj: Label) -> str:
-        return str(obj.bbox)
-
-    def has_delete_permission(self, request, obj=None) -> bool:
-        """Only platform ground truth may be deleted; requests are withdrawn instead."""
-        if obj is not None and (obj.status != Label.Status.GROUND_TRUTH or obj.owner_id):
-            return False
-        return super().has_delete_permission(request, obj)
-
-    def get_actions(self, request):
-        actions = super().get_actions(request)
-        actions.pop("delete_selected", None)
-        return actions
-
-    @admin.action(description="Withdraw the selected open requests", permissions=["change"])
-    def withdraw(self, request, queryset) -> None:
-        done = 0
-        for label in queryset.filter(status=Label.Status.REQUEST):
-            services.label_withdraw(label=label)
-            done += 1
-        self.message_user(request, f"{done} request(s) withdrawn.", messages.SUCCESS)
-
-
-@admin.register(WebhookDelivery)
-class WebhookDeliveryAdmin(admin.ModelAdmin):
-    list_display = (
-        "delivery_id",
-        "label",
-        "event",
-        "status",
-        "attempts",
-        "last_status_code",
-        "short_error",
-        "created_at",
-        "delivered_at",
-    )
-    list_filter = ("status", "event")
-    search_fields = ("=delivery_id", "=label__id", "url")
-    list_select_related = ("label",)
-    readonly_fields = (
-        "delivery_id",
-        "label",
-        "event",
-        "url",
-        "body",
-        "status",
-        "attempts",
-        "last_status_code",
-        "last_error",
-        "created_at",
-        "last_attempt_at",
-        "delivered_at",
-    )
-    actions = ["retry"]
-
-    def has_add_permission(self, request) -> bool:
-        return False
-
-    @admin.display(description="last error")
-    def short_error(self, obj: WebhookDelivery) -> str:
-        return (obj.last_error[:60] + "…") if len(obj.last_error) > 60 else obj.last_error
-
-    @admin.action(description="Retry the selected deliveries", permissions=["change"])
-    def retry(self, request, queryset) -> None:
-        pending = queryset.exclude(status=WebhookDelivery.Status.DELIVERED)
-        n = 0
-        for delivery in pending:
-            delivery_retry(delivery=delivery)
-            n += 1
-        self.message_user(request, f"{n} deliver(ies) queued again.", messages.SUCCESS)
 
 
 @admin.register(GameSession)
-class GameSessionAdmin(admin.ModelAdmin):
+class GameSessionAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("id", "player", "attribute_group", "status", "seed", "created_at")
     list_filter = ("status", "attribute_group")
     search_fields = ("=id", "player__username")
     list_select_related = ("player", "attribute_group")
-    readonly_fields = ("player", "attribute_group", "seed", "created_at", "last_activity_at")
-    inlines = [GameSessionStateInline, RefusedSubmissionInline]
+    readonly_fields = (
+        "player",
+        "attribute_group",
+        "seed",
+        "created_at",
+        "last_activity_at",
+        "level",
+        "phase",
+        "score",
+        "total",
+        "errors",
+        "matches",
+        "labels_matched",
+        "xp",
+        "actions_verified",
+        "refusals",
+        "closed_reason",
+        "updated_at",
+    )
+    inlines = [RefusedSubmissionInline]
 
     def has_add_permission(self, request) -> bool:
         return False  # sessions start in the game
 
 
-@admin.register(RateEstimate)
-class RateEstimateAdmin(admin.ModelAdmin):
-    list_display = ("computed_at", "c_m", "se", "sd", "windows", "matches", "exposure")
+@admin.register(PlayerStats)
+class PlayerStatsAdmin(TenantAdminMixin, admin.ModelAdmin):
+    list_display = (
+        "player",
+        "level",
+        "xp",
+        "games",
+        "matches",
+        "honeypot_seen",
+        "honeypot_correct",
+        "reliability",
+        "updated_at",
+    )
+    search_fields = ("player__username",)
+    ordering = ("-xp",)
+    list_select_related = ("player",)
     readonly_fields = list_display
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+
+@admin.register(HoneypotResult)
+class HoneypotResultAdmin(TenantAdminMixin, admin.ModelAdmin):
+    list_display = ("player", "session", "label", "attribute", "correct", "created_at")
+    list_filter = ("correct",)
+    search_fields = ("player__username",)
+    list_select_related = ("player", "label", "attribute")
+    readonly_fields = ("player", "session", "label", "attribute", "correct")
 
     def has_add_permission(self, request) -> bool:
         return False

@@ -1,17 +1,23 @@
-"""API routes of the label system, mounted under /api/v1/ (see ``tilegame.api``)."""
+"""Routes of the game API, under /api/v1/game/."""
 
+from django.urls import include, path
 from rest_framework.routers import DefaultRouter
 
-from .api import AttributeGroupViewSet, ImageViewSet, LabelRequestViewSet
+from tilegame.api import GameSessionViewSet, LeaderboardView, PlayerView
 
 router = DefaultRouter()
 router.include_root_view = False
-router.register("images", ImageViewSet, basename="tilegame-image")
-router.register("label-requests", LabelRequestViewSet, basename="tilegame-label-request")
-router.register("attribute-groups", AttributeGroupViewSet, basename="tilegame-attribute-group")
+router.register("sessions", GameSessionViewSet, basename="game-session")
 
-urlpatterns = router.urls
-
-from django.urls import include, path  # noqa: E402  (the game API lives in tilegame.game)
-
-urlpatterns += [path("game/", include("tilegame.game.api_urls"))]
+urlpatterns = [
+    path(
+        "game/",
+        include(
+            [
+                path("leaderboard/", LeaderboardView.as_view(), name="game-leaderboard"),
+                path("player/", PlayerView.as_view(), name="game-player"),
+                *router.urls,
+            ]
+        ),
+    )
+]

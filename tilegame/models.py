@@ -1,313 +1,50 @@
-"""Data of the tile-matching game: attribute groups, images, labels, matches, sessions.
+"""Models of the game: sessions with their verified state, tiles, the move log, player stats.
 
-Seed 001 §2.1: "Each label contains an image reference, bounding box, attribute group,
-attribute name, and confidence value. The matches submitted by players are stored in a
-separate table and linked to their respective label requests."
-
-Choices (documented here because the seed leaves them open)
-----------------------------------------------------------
-* **Per-attribute counts** live in :class:`LabelAttributeCount` (one row per label and
-  attribute, ``UniqueConstraint(label, attribute)``). ``match_record`` locks the label
-  row (``select_for_update``) and then bumps the row with ``F("count") + 1``; since every
-  writer of a label's counts holds that lock, counts and ``Label.matches`` are exact
-  under concurrency (tested with threads on PostgreSQL).
-* **A match is recorded once**: ``UniqueConstraint(game_session, dedupe_key)``. The game
-  derives ``dedupe_key`` from the Proof of Play (e.g. the index of the action that
-  produced the match), so resubmitting a proof, or a longer proof that starts with the
-  same actions, adds nothing; several distinct matches of one label in one session
-  (the tile can come back after a refill) are still counted, as in the paper.
-* **Images are content-addressed**: one :class:`Image` per SHA-256 (the file is stored
-  once), and :class:`ImageUpload` records which robot clients uploaded it. A client may
-  only reference images it uploaded itself, so an identical upload by another client
-  does not reveal that the image exists.
-* **Thresholds** (``min_matches``, ``accept_confidence``) are copied from the group onto
-  each label when it is created; a request may override them. ``accept_confidence`` is
-  a ``Decimal`` so that acceptance at exactly the threshold is exact.
-* **Status**: ``request`` (open, served to games), ``accepted`` (a request that reached
-  its thresholds; from then on it is ground truth for games too), ``ground_truth``
-  (seeded by the platform or a verified client), ``withdrawn`` (kept, never served).
+* **GameSession** -- one game: player, group, seed, status and the last verified Proof
+  of Play (tile codes, attribute ids, canonical state JSON, digest, mirrored numbers,
+  refusals, the atlas). Written only while the row is locked.
+* **SessionTile** -- one per tile of the session's tile set: its kind (known, unknown =
+  an open label request, honeypot = ground truth disguised as unknown), the label behind
+  it and an opaque single-session token. Only the server knows which label a token is.
+* **MoveBatch** -- every accepted submission's new actions (contiguous: each starts where
+  the previous ended), for idempotent resubmission and audit.
+* **RefusedSubmission** -- every refused submission (code, detail, index), for audit.
+* **PlayerStats** -- XP, the highest level reached, games, scores, matches and the
+  honeypot reliability of one player.
+* **HoneypotResult** -- one match of a honeypot tile: what the player claimed and whether
+  it was the ground truth.
 """
 
 from __future__ import annotations
 
-import uuid
-from decimal import Decimal
-
 from django.conf import settings
-from django.core.validators import MaxValueValidator, MinValueValidator, RegexValidator
 from django.db import models
-from django.db.models import Q
+from django.db.models import F, Q
 
-from crowdplatform.accounts.models import RobotClient
-
-DEFAULT_MIN_MATCHES = 5
-DEFAULT_ACCEPT_CONFIDENCE = Decimal("0.95")
-
-#: Group and attribute names start with a letter, so a group is named by its id (digits)
-#: or its name without ambiguity.
-name_validator = RegexValidator(
-    r"^[a-z][a-z0-9_-]*\Z",
-    "Use lower-case letters, digits, '-' and '_', starting with a letter.",
-)
-
-
-class AttributeGroup(models.Model):
-    """A set of attributes a player tells apart, e.g. ``stiffness`` = soft/medium/hard.
-
-    ``owner`` is null for platform groups (readable by every client) or a verified robot
-    client for its own group (seed 001 §6).
-    """
-
-    name = models.CharField(max_length=64, validators=[name_validator])
-    description = models.TextField(blank=True)
-    owner = models.ForeignKey(
-        RobotClient,
-        null=True,
-        blank=True,
-        on_delete=models.PROTECT,
-        related_name="attribute_groups",
-        help_text="Empty for a platform group.",
-    )
-    min_matches = models.PositiveIntegerField(
-        default=DEFAULT_MIN_MATCHES, validators=[MinValueValidator(1)]
-    )
-    accept_confidence = models.DecimalField(
-        max_digits=5,
-        decimal_places=4,
-        default=DEFAULT_ACCEPT_CONFIDENCE,
-        validators=[MinValueValidator(Decimal("0.0001")), MaxValueValidator(Decimal("1"))],
-    )
-    created_at = models.DateTimeField(auto_now_add=True)
-
-    class Meta:
-        ordering = ["name", "id"]
-        constraints = [
-            models.UniqueConstraint(
-                fields=["name"],
-                condition=Q(owner__isnull=True),
-                name="tilegame_group_platform_name_unique",
-            ),
-            models.UniqueConstraint(
-                fields=["owner", "name"], name="tilegame_group_owner_name_unique"
-            ),
-            models.CheckConstraint(
-                condition=Q(min_matches__gte=1), name="tilegame_group_min_matches_gte_1"
-            ),
-            models.CheckConstraint(
-                condition=Q(accept_confidence__gt=0, accept_confidence__lte=1),
-                name="tilegame_group_accept_confidence_range",
-            ),
-        ]
-
-    def __str__(self) -> str:
-        return self.name if self.owner_id is None else f"{self.name} ({self.owner})"
-
-    @property
-    def is_platform(self) -> bool:
-        return self.owner_id is None
-
-
-class Attribute(models.Model):
-    """One attribute of a group, with an optional super-category (seed 001 eq. 2-5)."""
-
-    group = models.ForeignKey(AttributeGroup, on_delete=models.CASCADE, related_name="attributes")
-    name = models.CharField(max_length=64, validators=[name_validator])
-    supercategory = models.CharField(max_length=64, blank=True)
-
-    class Meta:
-        ordering = ["group_id", "name"]
-        constraints = [
-            models.UniqueConstraint(fields=["group", "name"], name="tilegame_attribute_unique")
-        ]
-
-    def __str__(self) -> str:
-        return self.name
-
-
-def image_upload_to(instance: Image, filename: str) -> str:
-    return f"tilegame/images/{instance.sha256[:2]}/{filename}"
-
-
-class Image(models.Model):
-    """An uploaded picture, stored once per SHA-256 (see ``tilegame.images``)."""
-
-    class Format(models.TextChoices):
-        PNG = "PNG", "PNG"
-        JPEG = "JPEG", "JPEG"
-        WEBP = "WEBP", "WebP"
-
-    sha256 = models.CharField(max_length=64, unique=True, editable=False)
-    file = models.FileField(upload_to=image_upload_to, max_length=255)
-    format = models.CharField(max_length=4, choices=Format.choices)
-    width = models.PositiveIntegerField()
-    height = models.PositiveIntegerField()
-    size_bytes = models.PositiveBigIntegerField()
-    created_at = models.DateTimeField(auto_now_add=True)
-    clients = models.ManyToManyField(
-        RobotClient, through="ImageUpload", related_name="images", blank=True
-    )
-
-    class Meta:
-        ordering = ["-created_at", "-id"]
-        constraints = [
-            models.CheckConstraint(
-                condition=Q(width__gt=0, height__gt=0), name="tilegame_image_size_positive"
-            )
-        ]
-
-    def __str__(self) -> str:
-        return f"{self.sha256[:12]} {self.width}×{self.height}"
-
-
-class ImageUpload(models.Model):
-    """That a robot client uploaded an image (and so may reference it by id)."""
-
-    image = models.ForeignKey(Image, on_delete=models.CASCADE, related_name="uploads")
-    client = models.ForeignKey(RobotClient, on_delete=models.CASCADE, related_name="image_uploads")
-    created_at = models.DateTimeField(auto_now_add=True)
-
-    class Meta:
-        constraints = [
-            models.UniqueConstraint(fields=["image", "client"], name="tilegame_image_upload_unique")
-        ]
-
-    def __str__(self) -> str:
-        return f"image {self.image_id} uploaded by {self.client}"
-
-
-class Label(models.Model):
-    """A bounding box on an image with an attribute of a group: a request or ground truth."""
-
-    class Status(models.TextChoices):
-        REQUEST = "request", "request"
-        ACCEPTED = "accepted", "accepted"
-        GROUND_TRUTH = "ground_truth", "ground truth"
-        WITHDRAWN = "withdrawn", "withdrawn"
-
-    #: Statuses whose labels games show as known tiles.
-    KNOWN = (Status.GROUND_TRUTH, Status.ACCEPTED)
-
-    image = models.ForeignKey(Image, on_delete=models.PROTECT, related_name="labels")
-    group = models.ForeignKey(AttributeGroup, on_delete=models.PROTECT, related_name="labels")
-    attribute = models.ForeignKey(
-        Attribute,
-        null=True,
-        blank=True,
-        on_delete=models.PROTECT,
-        related_name="labels",
-        help_text="The most common match (empty while unresolved).",
-    )
-    status = models.CharField(max_length=16, choices=Status.choices, default=Status.REQUEST)
-    bbox_x = models.PositiveIntegerField()
-    bbox_y = models.PositiveIntegerField()
-    bbox_w = models.PositiveIntegerField()
-    bbox_h = models.PositiveIntegerField()
-    confidence = models.FloatField(default=0.0)
-    matches = models.PositiveIntegerField(default=0)
-    min_matches = models.PositiveIntegerField(validators=[MinValueValidator(1)])
-    accept_confidence = models.DecimalField(
-        max_digits=5,
-        decimal_places=4,
-        validators=[MinValueValidator(Decimal("0.0001")), MaxValueValidator(Decimal("1"))],
-    )
-    hints = models.ManyToManyField(
-        Attribute,
-        blank=True,
-        related_name="hinted_labels",
-        help_text="Permissible attributes; empty means any attribute of the group.",
-    )
-    owner = models.ForeignKey(
-        RobotClient,
-        null=True,
-        blank=True,
-        on_delete=models.PROTECT,
-        related_name="labels",
-        help_text="Empty for platform ground truth.",
-    )
-    callback_url = models.URLField(max_length=500, blank=True)
-    created_at = models.DateTimeField(auto_now_add=True)
-    updated_at = models.DateTimeField(auto_now=True)
-    accepted_at = models.DateTimeField(null=True, blank=True)
-    withdrawn_at = models.DateTimeField(null=True, blank=True)
-
-    class Meta:
-        ordering = ["-created_at", "-id"]
-        indexes = [
-            models.Index(fields=["group", "status", "created_at"], name="tilegame_label_queue_idx"),
-            models.Index(fields=["owner", "status"], name="tilegame_label_owner_idx"),
-        ]
-        constraints = [
-            models.CheckConstraint(
-                condition=Q(bbox_w__gt=0, bbox_h__gt=0), name="tilegame_label_bbox_positive"
-            ),
-            models.CheckConstraint(
-                condition=Q(confidence__gte=0, confidence__lte=1),
-                name="tilegame_label_confidence_range",
-            ),
-            models.CheckConstraint(
-                condition=Q(min_matches__gte=1), name="tilegame_label_min_matches_gte_1"
-            ),
-            models.CheckConstraint(
-                condition=Q(accept_confidence__gt=0, accept_confidence__lte=1),
-                name="tilegame_label_accept_confidence_range",
-            ),
-            models.CheckConstraint(
-                condition=~Q(status__in=["accepted", "ground_truth"]) | Q(attribute__isnull=False),
-                name="tilegame_label_known_has_attribute",
-            ),
-            models.CheckConstraint(
-                condition=~Q(status="accepted") | Q(accepted_at__isnull=False),
-                name="tilegame_label_accepted_has_time",
-            ),
-            models.CheckConstraint(
-                condition=Q(status="ground_truth") | Q(owner__isnull=False),
-                name="tilegame_label_request_has_owner",
-            ),
-        ]
-
-    def __str__(self) -> str:
-        return f"label {self.pk} ({self.status})"
-
-    @property
-    def bbox(self) -> list[int]:
-        return [self.bbox_x, self.bbox_y, self.bbox_w, self.bbox_h]
-
-    @property
-    def is_open(self) -> bool:
-        return self.status == self.Status.REQUEST
-
-
-class LabelAttributeCount(models.Model):
-    """Matches of one label for one attribute (updated with ``F()`` under the label lock)."""
-
-    label = models.ForeignKey(Label, on_delete=models.CASCADE, related_name="attribute_counts")
-    attribute = models.ForeignKey(Attribute, on_delete=models.PROTECT, related_name="+")
-    count = models.PositiveIntegerField(default=0)
-
-    class Meta:
-        ordering = ["-count", "attribute__name"]
-        constraints = [
-            models.UniqueConstraint(
-                fields=["label", "attribute"], name="tilegame_label_attribute_count_unique"
-            )
-        ]
-
-    def __str__(self) -> str:
-        return f"label {self.label_id}: {self.attribute} × {self.count}"
+from crowdplatform.labels.models import Attribute, AttributeGroup, Label
 
 
 class GameSession(models.Model):
-    """One game instance a player plays (minimal; the game app extends it).
+    """One game a player plays, with its last verified Proof of Play.
 
     ``seed`` feeds the game's generator (``tilegame.engine``: ``0 <= seed < 2**32``).
-    ``last_activity_at`` is bumped by the game on every accepted proof; the statistics
-    count a player as active while a session of theirs is active and recently touched.
+    The verified state (the engine's tile codes, the attribute behind each code, the last
+    verified state as canonical JSON, how many actions are verified and their digest,
+    mirrored numbers for queries, the refusal counter, the atlas) is written only while
+    the row is locked. ``last_activity_at`` is bumped on every accepted proof; the label
+    system counts a player as active while a session of theirs is active and touched.
     """
 
     class Status(models.TextChoices):
         ACTIVE = "active", "active"
         FINISHED = "finished", "finished"
         ABANDONED = "abandoned", "abandoned"
+
+    class Closed(models.TextChoices):
+        OPEN = "", "open"
+        GAME_OVER = "game_over", "game over"
+        REFUSALS = "refusals", "too many refused submissions"
+        REPLACED = "replaced", "replaced by a newer session"
 
     player = models.ForeignKey(
         settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="game_sessions"
@@ -319,6 +56,31 @@ class GameSession(models.Model):
     status = models.CharField(max_length=16, choices=Status.choices, default=Status.ACTIVE)
     created_at = models.DateTimeField(auto_now_add=True)
     last_activity_at = models.DateTimeField(auto_now_add=True)
+    start_level = models.PositiveIntegerField(default=1)
+    tile_codes = models.JSONField(default=list, help_text="The engine's tile codes (-1 = unknown).")
+    attribute_ids = models.JSONField(default=list, help_text="Attribute id behind each engine code.")
+    state_json = models.TextField(blank=True, help_text="Canonical JSON of the last verified state.")
+    actions_verified = models.PositiveIntegerField(default=0)
+    digest = models.CharField(max_length=64, blank=True)
+    level = models.PositiveIntegerField(default=1)
+    phase = models.PositiveSmallIntegerField(default=0, help_text="0 playing, 1 cleared, 2 over")
+    score = models.PositiveIntegerField(default=0)
+    total = models.PositiveIntegerField(default=0)
+    errors = models.PositiveIntegerField(default=0)
+    matches = models.PositiveIntegerField(default=0, help_text="Unknown-tile matches played.")
+    labels_matched = models.PositiveIntegerField(
+        default=0, help_text="Matches recorded on label requests."
+    )
+    xp = models.PositiveIntegerField(default=0)
+    refusals = models.PositiveIntegerField(default=0)
+    closed_reason = models.CharField(
+        max_length=16, choices=Closed.choices, default=Closed.OPEN, blank=True
+    )
+    atlas_name = models.CharField(max_length=255, blank=True)
+    atlas_columns = models.PositiveSmallIntegerField(default=0)
+    tile_size = models.PositiveSmallIntegerField(default=0)
+    updated_at = models.DateTimeField(auto_now=True)
+    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
         ordering = ["-created_at", "-id"]
@@ -329,108 +91,182 @@ class GameSession(models.Model):
             )
         ]
         constraints = [
-            models.CheckConstraint(condition=Q(seed__lt=2**32), name="tilegame_session_seed_32bit")
+            models.CheckConstraint(condition=Q(seed__lt=2**32), name="tilegame_session_seed_32bit"),
+            models.CheckConstraint(condition=Q(phase__in=[0, 1, 2]), name="tilegame_session_phase"),
+            models.CheckConstraint(
+                condition=Q(level__gte=1, start_level__gte=1), name="tilegame_session_level"
+            ),
+            models.CheckConstraint(
+                condition=Q(total__gte=F("score")), name="tilegame_session_total_gte_score"
+            ),
         ]
 
     def __str__(self) -> str:
         return f"session {self.pk} of {self.player}"
 
 
-class Match(models.Model):
-    """A player's claim, from a cleared chain, that a label shows an attribute."""
+class SessionTile(models.Model):
+    """One tile of a session's tile set; ``index`` is its position in the engine's list."""
 
-    label = models.ForeignKey(Label, on_delete=models.CASCADE, related_name="match_set")
-    attribute = models.ForeignKey(Attribute, on_delete=models.PROTECT, related_name="matches")
-    # PROTECT: deleting a session or a player must not silently change labels' counts.
-    player = models.ForeignKey(
-        settings.AUTH_USER_MODEL, on_delete=models.PROTECT, related_name="tile_matches"
+    class Kind(models.TextChoices):
+        KNOWN = "known", "known"
+        UNKNOWN = "unknown", "unknown (label request)"
+        HONEYPOT = "honeypot", "honeypot (ground truth shown as unknown)"
+
+    session = models.ForeignKey(GameSession, on_delete=models.CASCADE, related_name="tiles")
+    index = models.PositiveSmallIntegerField()
+    kind = models.CharField(max_length=10, choices=Kind.choices)
+    label = models.ForeignKey(Label, on_delete=models.PROTECT, related_name="session_tiles")
+    attribute = models.ForeignKey(
+        Attribute,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="+",
+        help_text="The known attribute (known and honeypot tiles).",
     )
-    game_session = models.ForeignKey(GameSession, on_delete=models.PROTECT, related_name="matches")
-    dedupe_key = models.CharField(
-        max_length=64, help_text="Unique within the session, e.g. the action index."
+    token = models.CharField(max_length=32, unique=True, help_text="Opaque, one session only.")
+
+    class Meta:
+        ordering = ["session_id", "index"]
+        constraints = [
+            models.UniqueConstraint(fields=["session", "index"], name="tilegame_tile_index_unique"),
+            models.CheckConstraint(
+                condition=Q(kind__in=["known", "unknown", "honeypot"]), name="tilegame_tile_kind"
+            ),
+            models.CheckConstraint(
+                condition=(Q(kind="unknown") & Q(attribute__isnull=True))
+                | (~Q(kind="unknown") & Q(attribute__isnull=False)),
+                name="tilegame_tile_attribute_iff_known",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return f"tile {self.index} of session {self.session_id} ({self.kind})"
+
+
+class MoveBatch(models.Model):
+    """The new actions of one accepted submission: actions ``start .. end - 1``."""
+
+    session = models.ForeignKey(GameSession, on_delete=models.CASCADE, related_name="move_batches")
+    start = models.PositiveIntegerField()
+    end = models.PositiveIntegerField()
+    actions = models.JSONField()
+    digest = models.CharField(max_length=64, help_text="State digest after the batch.")
+    points = models.IntegerField(default=0)
+    matches = models.PositiveIntegerField(default=0)
+    recorded = models.PositiveIntegerField(default=0)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["session_id", "start"]
+        verbose_name_plural = "move batches"
+        constraints = [
+            models.UniqueConstraint(
+                fields=["session", "start"], name="tilegame_batch_start_unique"
+            ),
+            models.CheckConstraint(condition=Q(end__gt=F("start")), name="tilegame_batch_nonempty"),
+        ]
+
+    def __str__(self) -> str:
+        return f"session {self.session_id}: actions {self.start}..{self.end - 1}"
+
+
+class RefusedSubmission(models.Model):
+    """A submission that did not replay (nothing of it was recorded)."""
+
+    session = models.ForeignKey(
+        GameSession, on_delete=models.CASCADE, related_name="refused_submissions"
     )
+    code = models.CharField(max_length=32)
+    detail = models.CharField(max_length=255, blank=True)
+    index = models.PositiveIntegerField(null=True, blank=True)
+    start = models.PositiveIntegerField(null=True, blank=True)
+    actions = models.PositiveIntegerField(default=0, help_text="Number of actions sent.")
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
         ordering = ["-created_at", "-id"]
-        verbose_name_plural = "matches"
-        indexes = [models.Index(fields=["created_at"], name="tilegame_match_created_idx")]
+
+    def __str__(self) -> str:
+        return f"session {self.session_id} refused: {self.code}"
+
+
+class PlayerStats(models.Model):
+    """A player's game record: XP, level, scores and honeypot reliability."""
+
+    player = models.OneToOneField(
+        settings.AUTH_USER_MODEL,
+        on_delete=models.CASCADE,
+        primary_key=True,
+        related_name="game_stats",
+    )
+    xp = models.PositiveBigIntegerField(default=0)
+    level = models.PositiveIntegerField(default=1, help_text="The highest game level reached.")
+    games = models.PositiveIntegerField(default=0)
+    total_score = models.PositiveBigIntegerField(default=0)
+    best_score = models.PositiveIntegerField(default=0)
+    matches = models.PositiveIntegerField(default=0, help_text="Matches recorded on requests.")
+    honeypot_seen = models.PositiveIntegerField(default=0)
+    honeypot_correct = models.PositiveIntegerField(default=0)
+    reliability = models.FloatField(
+        default=0.5, help_text="(correct + 1) / (honeypot matches + 2)."
+    )
+    updated_at = models.DateTimeField(auto_now=True)
+
+    class Meta:
+        verbose_name_plural = "player stats"
+        indexes = [models.Index(fields=["-xp", "-total_score"], name="tilegame_stats_rank_idx")]
+        constraints = [
+            models.CheckConstraint(condition=Q(level__gte=1), name="tilegame_stats_level_gte_1"),
+            models.CheckConstraint(
+                condition=Q(honeypot_correct__lte=F("honeypot_seen")),
+                name="tilegame_stats_honeypot_correct_lte_seen",
+            ),
+            models.CheckConstraint(
+                condition=Q(reliability__gte=0, reliability__lte=1),
+                name="tilegame_stats_reliability_range",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return f"{self.player}: level {self.level}, {self.xp} XP"
+
+
+class HoneypotResult(models.Model):
+    """One match of a honeypot tile: the player's claim against the ground truth."""
+
+    player = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="honeypot_results"
+    )
+    session = models.ForeignKey(
+        GameSession, on_delete=models.CASCADE, related_name="honeypot_results"
+    )
+    label = models.ForeignKey(Label, on_delete=models.PROTECT, related_name="honeypot_results")
+    attribute = models.ForeignKey(
+        Attribute, on_delete=models.PROTECT, related_name="+", help_text="What the player said."
+    )
+    correct = models.BooleanField()
+    action_index = models.PositiveIntegerField()
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created_at", "-id"]
         constraints = [
             models.UniqueConstraint(
-                fields=["game_session", "dedupe_key"], name="tilegame_match_once_per_session"
+                fields=["session", "action_index"], name="tilegame_honeypot_once_per_action"
             )
         ]
 
     def __str__(self) -> str:
-        return f"match {self.pk}: label {self.label_id} → {self.attribute}"
-
-
-class WebhookDelivery(models.Model):
-    """One POST of an event to a label's ``callback_url``: one per label and event."""
-
-    class Status(models.TextChoices):
-        PENDING = "pending", "pending"
-        DELIVERED = "delivered", "delivered"
-        FAILED = "failed", "failed"
-
-    EVENT_ACCEPTED = "label.accepted"
-
-    delivery_id = models.UUIDField(default=uuid.uuid4, unique=True, editable=False)
-    label = models.ForeignKey(Label, on_delete=models.CASCADE, related_name="webhook_deliveries")
-    event = models.CharField(max_length=32, default=EVENT_ACCEPTED)
-    url = models.URLField(max_length=500)
-    body = models.TextField(help_text="The exact JSON bytes (UTF-8) that are signed and sent.")
-    status = models.CharField(max_length=16, choices=Status.choices, default=Status.PENDING)
-    attempts = models.PositiveIntegerField(default=0)
-    last_status_code = models.PositiveIntegerField(null=True, blank=True)
-    last_error = models.TextField(blank=True)
-    created_at = models.DateTimeField(auto_now_add=True)
-    last_attempt_at = models.DateTimeField(null=True, blank=True)
-    delivered_at = models.DateTimeField(null=True, blank=True)
-
-    class Meta:
-        ordering = ["-created_at", "-id"]
-        verbose_name_plural = "webhook deliveries"
-        constraints = [
-            models.UniqueConstraint(fields=["label", "event"], name="tilegame_webhook_once")
-        ]
-
-    def __str__(self) -> str:
-        return f"{self.event} for label {self.label_id} ({self.status})"
-
-
-class RateEstimate(models.Model):
-    """A live estimate of the matching constant ``c_m`` (seed 001 eq. 1), newest wins."""
-
-    c_m = models.FloatField()
-    se = models.FloatField()
-    sd = models.FloatField(null=True, blank=True)
-    windows = models.PositiveIntegerField()
-    matches = models.PositiveIntegerField()
-    exposure = models.FloatField()
-    computed_at = models.DateTimeField(auto_now_add=True)
-
-    class Meta:
-        ordering = ["-computed_at", "-id"]
-        get_latest_by = "computed_at"
-        constraints = [
-            models.CheckConstraint(condition=Q(c_m__gte=0), name="tilegame_rate_cm_nonneg")
-        ]
-
-    def __str__(self) -> str:
-        return f"c_m = {self.c_m:.5f} s⁻¹ ({self.computed_at:%Y-%m-%d %H:%M})"
+        return f"honeypot {self.label_id} by {self.player}: {'right' if self.correct else 'wrong'}"
 
 
 __all__ = [
-    "Attribute",
-    "AttributeGroup",
     "GameSession",
-    "Image",
-    "ImageUpload",
-    "Label",
-    "LabelAttributeCount",
-    "Match",
-    "RateEstimate",
-    "WebhookDelivery",
+    "HoneypotResult",
+    "MoveBatch",
+    "PlayerStats",
+    "RefusedSubmission",
+    "SessionTile",
 ]
-from .game_models import *  # noqa: E402,F401,F403  (game models live in game_models.py)

@@ -1,357 +1,176 @@
-"""Reads with rules: what a robot client may see, label statistics, what a game shows.
+"""Reads of the game: which groups are playable, a player's sessions, the verified state a
+client resyncs from, the leaderboard and the profile section.
 
-Visibility
-    A robot client sees platform attribute groups and its own; its own images (those it
-    uploaded), its own label requests. Anything else is "not found".
-
-Statistics (seed 001 §3, §4.2)
-    ``wilson_95`` is the Wilson interval of the winning attribute's share
-    (:func:`crowdplatform.quality.wilson.wilson_interval`, z = 1.96). ``eta_seconds`` is
-    :func:`tilegame.matching_rate.eta_seconds` of the matches still needed
-    (:func:`crowdplatform.quality.majority.matches_needed`, optimistic) at the group's
-    current numbers of active players ``p`` and open requests ``l``, with ``a_g`` =
-    ``TILEGAME_ATTRIBUTES_PER_GAME`` (default 5, the paper's), ``a_t`` and the
-    super-category sizes of the group, and the latest live estimate of ``c_m``
-    (:class:`~tilegame.models.RateEstimate`, else the paper's 0.0241 s⁻¹).
-    A player is *active* in a group when, within the last ``TILEGAME_ACTIVE_MINUTES``
-    (default 5), they recorded a match there or have an active game session of the group
-    touched (``last_activity_at``) in that time.
+A player sees only their own sessions: anyone else's is "not found". Nothing read here
+for a player names a label, an image or a robot client: unknown and honeypot tiles are
+the same opaque kind of token, and tiles appear in a random order.
 """
 
 from __future__ import annotations
 
-import random
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
-from datetime import datetime, timedelta
+import json
+from typing import Any
 
-from django.conf import settings
-from django.core.cache import cache
-from django.db.models import Count, ExpressionWrapper, F, IntegerField, Q, QuerySet, Value
-from django.db.models.functions import Greatest
-from django.utils import timezone
+from django.db.models import F, Q, QuerySet, Window
+from django.db.models.functions import RowNumber
 
-from crowdplatform.accounts.models import RobotClient
-from crowdplatform.quality.majority import matches_needed
-from crowdplatform.quality.wilson import Z_95, wilson_interval
-from tilegame import matching_rate
-
-from .models import (
-    Attribute,
-    AttributeGroup,
-    GameSession,
-    Image,
-    Label,
-    Match,
-    RateEstimate,
-)
-
-CM_CACHE_KEY = "tilegame:c_m"
-REQUEST_STATUSES = (Label.Status.REQUEST, Label.Status.ACCEPTED, Label.Status.WITHDRAWN)
+from crowdplatform.labels.models import AttributeGroup
+from crowdplatform.labels.selectors import playable_attributes
+from tilegame import conf, engine
+from tilegame.atlas import Atlas
+from tilegame.models import GameSession, PlayerStats, SessionTile
 
 
-def attributes_per_game() -> int:
-    """``a_g``: attributes sampled into each game instance (the game uses the same)."""
-    return int(getattr(settings, "TILEGAME_ATTRIBUTES_PER_GAME", matching_rate.PAPER_A_G))
+def group_is_playable(group: AttributeGroup) -> bool:
+    """A group is playable with ``TILEGAME_MIN_ATTRIBUTES`` attributes that have ground truth."""
+    return len(playable_attributes(group=group)) >= conf.min_attributes()
 
 
-def active_minutes() -> float:
-    return float(getattr(settings, "TILEGAME_ACTIVE_MINUTES", 5))
+def playable_groups() -> list[AttributeGroup]:
+    """Platform groups a session may be drawn from when the player names none."""
+    groups = AttributeGroup.objects.filter(owner__isnull=True).order_by("name", "id")
+    return [g for g in groups if group_is_playable(g)]
 
 
-# --- visibility --------------------------------------------------------------------------
-
-
-def attribute_groups_visible(*, client: RobotClient | None) -> QuerySet[AttributeGroup]:
-    """Platform groups, plus the client's own."""
-    q = Q(owner__isnull=True)
-    if client is not None:
-        q |= Q(owner=client)
-    return (
-        AttributeGroup.objects.filter(q)
-        .select_related("owner")
-        .prefetch_related("attributes")
-        .order_by("name", "id")
-    )
-
-
-def attribute_group_resolve(*, client: RobotClient | None, ref: int | str) -> AttributeGroup | None:
-    """A visible group by id (digits) or by name; by name the client's own group wins."""
-    groups = attribute_groups_visible(client=client)
-    text = str(ref).strip()
-    if text.isascii() and text.isdigit():  # "²".isdigit() is true, int("²") fails
-        return groups.filter(pk=int(text)).first()
-    own = groups.filter(name=text, owner=client).first() if client is not None else None
-    return own or groups.filter(name=text, owner__isnull=True).first()
-
-
-def images_of_client(*, client: RobotClient) -> QuerySet[Image]:
-    return Image.objects.filter(uploads__client=client).order_by("-id")
-
-
-def image_of_client(*, client: RobotClient, image_id: int) -> Image | None:
-    return images_of_client(client=client).filter(pk=image_id).first()
-
-
-def label_requests_of_client(
-    *,
-    client: RobotClient,
-    status: str | None = None,
-    group: AttributeGroup | None = None,
-) -> QuerySet[Label]:
-    """The client's label requests (ground truth it uploaded is not a request)."""
-    qs = Label.objects.filter(owner=client, status__in=REQUEST_STATUSES)
+def sessions_of_player(*, player, status: str | None = None) -> QuerySet[GameSession]:
+    qs = GameSession.objects.filter(player=player)
     if status:
         qs = qs.filter(status=status)
-    if group is not None:
-        qs = qs.filter(group=group)
-    return (
-        qs.select_related("group", "attribute", "image")
-        .prefetch_related("hints", "attribute_counts__attribute")
-        .order_by("-created_at", "-id")
-    )
+    return qs.select_related("attribute_group").order_by("-created_at", "-id")
 
 
-def ground_truth_of_group(*, group: AttributeGroup) -> QuerySet[Label]:
-    return (
-        Label.objects.filter(group=group, status=Label.Status.GROUND_TRUTH)
-        .select_related("attribute", "image")
-        .order_by("-created_at", "-id")
-    )
+def session_of_player(*, player, session_id: int) -> GameSession | None:
+    """The player's own session, or ``None`` (someone else's is indistinguishable from none)."""
+    return sessions_of_player(player=player).filter(pk=session_id).first()
 
 
-# --- statistics --------------------------------------------------------------------------
+def session_tiles_public(
+    session: GameSession, names: list[str] | None = None
+) -> list[dict[str, str]]:
+    """The tile set as the client sees it: ``{"attribute": name}`` or ``{"token": t}``.
 
-
-def label_counts(label: Label) -> dict[str, int]:
-    """Matches per attribute name (uses prefetched ``attribute_counts`` when present)."""
-    if "attribute_counts" in getattr(label, "_prefetched_objects_cache", {}):
-        rows = label.attribute_counts.all()
-    else:
-        rows = label.attribute_counts.select_related("attribute")
-    return {row.attribute.name: row.count for row in rows if row.count}
-
-
-def label_wilson_95(label: Label, counts: dict[str, int] | None = None) -> list[float]:
-    """Wilson 95 % interval of the winning attribute's share of the label's matches."""
-    counts = label_counts(label) if counts is None else counts
-    total = sum(counts.values())
-    top = max(counts.values(), default=0)
-    low, high = wilson_interval(top, total, Z_95)
-    return [low, high]
-
-
-def current_cm() -> float:
-    """The matching constant in use: the newest live estimate, else the paper's."""
-    value = cache.get(CM_CACHE_KEY)
-    if value is None:
-        latest = RateEstimate.objects.order_by("-computed_at", "-id").first()
-        value = latest.c_m if latest is not None else matching_rate.PAPER_CM
-        cache.set(CM_CACHE_KEY, value, 60)
-    return float(value)
-
-
-def active_player_ids(
-    *, group: AttributeGroup, since: datetime, until: datetime | None = None
-) -> set[int]:
-    """Players of a group with a match, or an active session touched, in [since, until)."""
-    matches = Match.objects.filter(label__group=group, created_at__gte=since)
-    sessions = GameSession.objects.filter(attribute_group=group, last_activity_at__gte=since)
-    if until is None:
-        sessions = sessions.filter(status=GameSession.Status.ACTIVE)
-    else:
-        matches = matches.filter(created_at__lt=until)
-        sessions = sessions.filter(created_at__lt=until)
-    ids = set(matches.values_list("player_id", flat=True).distinct())
-    ids |= set(sessions.values_list("player_id", flat=True).distinct())
-    return ids
-
-
-def active_players(*, group: AttributeGroup, now: datetime | None = None) -> int:
-    now = now or timezone.now()
-    return len(active_player_ids(group=group, since=now - timedelta(minutes=active_minutes())))
-
-
-@dataclass(frozen=True)
-class GroupRate:
-    """What eq. 1 needs about a group right now."""
-
-    players: int
-    open_requests: int
-    a_g: int
-    a_t: int
-    sizes: tuple[int, ...]
-    c_m: float
-
-
-def group_rate(*, group: AttributeGroup, now: datetime | None = None) -> GroupRate:
-    supercategories = [a.supercategory for a in group.attributes.all()]
-    return GroupRate(
-        players=active_players(group=group, now=now),
-        open_requests=Label.objects.filter(group=group, status=Label.Status.REQUEST).count(),
-        a_g=attributes_per_game(),
-        a_t=max(len(supercategories), 1),
-        sizes=tuple(matching_rate.supercategory_sizes(supercategories) or [1]),
-        c_m=current_cm(),
-    )
-
-
-def label_eta_seconds(
-    label: Label, counts: dict[str, int] | None = None, rate: GroupRate | None = None
-) -> float | None:
-    """Predicted seconds until the label is accepted; None when it cannot be predicted.
-
-    ``0.0`` for an accepted label, ``None`` for a withdrawn one, for nobody playing, or
-    when no number of matches can reach the threshold any more.
+    ``names`` is :func:`attribute_names` of the session, when the caller has read it.
     """
-    if label.status in Label.KNOWN:
-        return 0.0
-    if label.status != Label.Status.REQUEST:
-        return None
-    counts = label_counts(label) if counts is None else counts
-    need = matches_needed(counts, label.min_matches, label.accept_confidence)
-    if need is None:
-        return None
-    rate = rate or group_rate(group=label.group)
-    if rate.a_t < 1 or sum(rate.sizes) != rate.a_t:
-        return None
-    return matching_rate.eta_seconds(
-        need, rate.c_m, rate.players, rate.open_requests, rate.a_g, rate.a_t, rate.sizes
-    )
-
-
-# --- live calibration of c_m -------------------------------------------------------------
-
-
-def observation_windows(
-    *, now: datetime | None = None, minutes: float | None = None, count: int | None = None
-) -> list[matching_rate.Window]:
-    """Observed windows of play, one per group and time slice, for :func:`estimate_cm`.
-
-    For each of the last ``count`` slices of ``minutes`` (``TILEGAME_CM_WINDOWS``,
-    default 12, × ``TILEGAME_CM_WINDOW_MINUTES``, default 5) and each group: the matches
-    its requests received in the slice, the players active in it (a match, or a session
-    open and touched in it), and the requests open at some time in it. Counting everyone
-    seen during a slice over-states the averages eq. 1 wants a little; short slices keep
-    that small. Slices with no player or no open request carry no information and are
-    left out.
-    """
-    now = now or timezone.now()
-    minutes = minutes or float(getattr(settings, "TILEGAME_CM_WINDOW_MINUTES", 5))
-    count = count or int(getattr(settings, "TILEGAME_CM_WINDOWS", 12))
-    start_all = now - timedelta(minutes=minutes * count)
-    a_g = attributes_per_game()
-    windows: list[matching_rate.Window] = []
-    groups = AttributeGroup.objects.filter(
-        Q(labels__match_set__created_at__gte=start_all)
-        | Q(game_sessions__last_activity_at__gte=start_all)
-    ).distinct()
-    for group in groups.prefetch_related("attributes"):
-        supercategories = [a.supercategory for a in group.attributes.all()]
-        if not supercategories:
-            continue
-        sizes = tuple(matching_rate.supercategory_sizes(supercategories))
-        for k in range(count):
-            start = start_all + timedelta(minutes=minutes * k)
-            end = start + timedelta(minutes=minutes)
-            players = len(active_player_ids(group=group, since=start, until=end))
-            labels = (
-                Label.objects.filter(group=group, status__in=REQUEST_STATUSES, created_at__lt=end)
-                .filter(Q(accepted_at__isnull=True) | Q(accepted_at__gte=start))
-                .filter(Q(withdrawn_at__isnull=True) | Q(withdrawn_at__gte=start))
-                .count()
-            )
-            if players == 0 or labels == 0:
-                continue
-            matches = Match.objects.filter(
-                label__group=group, created_at__gte=start, created_at__lt=end
-            ).count()
-            windows.append(
-                matching_rate.Window(
-                    matches=matches,
-                    players=players,
-                    labels=labels,
-                    duration=minutes * 60.0,
-                    a_g=a_g,
-                    a_t=len(supercategories),
-                    sizes=sizes,
-                )
-            )
-    return windows
-
-
-# --- what a game shows -------------------------------------------------------------------
-
-
-def playable_attributes(*, group: AttributeGroup, min_per_attribute: int = 1) -> list[Attribute]:
-    """Attributes of the group with at least ``min_per_attribute`` known labels."""
-    return list(
-        group.attributes.annotate(
-            known=Count("labels", filter=Q(labels__status__in=Label.KNOWN, labels__group=group))
-        )
-        .filter(known__gte=min_per_attribute)
-        .order_by("name")
-    )
-
-
-def ground_truth_for_game(
-    group: AttributeGroup,
-    attributes: Iterable[Attribute],
-    per_attribute: int,
-    *,
-    rng: random.Random | None = None,
-) -> dict[Attribute, list[Label]]:
-    """Up to ``per_attribute`` known labels (ground truth or accepted) per attribute.
-
-    Sampled uniformly at random (pass ``rng`` for a reproducible pick); an attribute with
-    fewer known labels gets all it has. Labels come with ``image`` loaded.
-    """
-    rng = rng or random.SystemRandom()
-    chosen = [a for a in attributes if a.group_id == group.pk]
-    out: dict[Attribute, list[Label]] = {}
-    for attribute in chosen:
-        ids = list(
-            Label.objects.filter(
-                group=group, attribute=attribute, status__in=Label.KNOWN
-            ).values_list("pk", flat=True)
-        )
-        pick = rng.sample(ids, min(per_attribute, len(ids)))
-        labels = Label.objects.filter(pk__in=pick).select_related("image", "attribute")
-        by_id = {label.pk: label for label in labels}
-        out[attribute] = [by_id[i] for i in pick if i in by_id]
+    play = session
+    if names is None:
+        names = attribute_names(play)
+    codes = play.tile_codes
+    tokens = dict(SessionTile.objects.filter(session=session).values_list("index", "token"))
+    out = []
+    for i, code in enumerate(codes):
+        out.append({"token": tokens[i]} if code == engine.UNKNOWN else {"attribute": names[code]})
     return out
 
 
-def open_requests_for_game(
-    group: AttributeGroup,
-    attributes: Sequence[Attribute],
-    n: int,
-    *,
-    exclude_ids: Iterable[int] = (),
-) -> list[Label]:
-    """Up to ``n`` open requests of the group to mix into a game with ``attributes``.
+def attribute_names(play: GameSession) -> list[str]:
+    """Attribute name of each engine code, in code order."""
+    from crowdplatform.labels.models import Attribute
 
-    Never withdrawn or accepted ones. A request whose hints (permissible attributes) do
-    not include any of the game's attributes is left out: no match could count for it.
-    Order of preference: requests whose hints fit the game's attributes, then those
-    closest to acceptance (fewest matches short of ``min_matches``), then the oldest.
-    """
-    attribute_ids = [a.pk for a in attributes]
-    qs = (
-        Label.objects.filter(group=group, status=Label.Status.REQUEST)
-        .exclude(pk__in=list(exclude_ids))
-        .annotate(
-            hint_count=Count("hints", distinct=True),
-            hint_fit=Count("hints", filter=Q(hints__in=attribute_ids), distinct=True),
-        )
-        .filter(Q(hint_count=0) | Q(hint_fit__gt=0))
-        .annotate(
-            short=Greatest(
-                ExpressionWrapper(F("min_matches") - F("matches"), output_field=IntegerField()),
-                Value(0),
-            )
-        )
-        .order_by("-hint_fit", "short", "created_at", "id")
-        .select_related("image")
+    by_id = dict(Attribute.objects.filter(pk__in=play.attribute_ids).values_list("pk", "name"))
+    return [by_id[pk] for pk in play.attribute_ids]
+
+
+def session_atlas(play: GameSession) -> Atlas:
+    columns = play.atlas_columns
+    count = len(play.tile_codes)
+    return Atlas(
+        name=play.atlas_name,
+        tile_size=play.tile_size,
+        columns=columns,
+        rows=max(1, -(-count // columns)),
+        count=count,
     )
-    return list(qs[: max(n, 0)])
+
+
+def session_payload(session: GameSession) -> dict[str, Any]:
+    """Everything the page needs to play or resync a session (the verified state included)."""
+    play = session
+    atlas = session_atlas(play)
+    names = attribute_names(play)
+    state = json.loads(play.state_json)
+    info = engine.level_info(play.level)
+    return {
+        "id": session.pk,
+        "status": session.status,
+        "attribute_group": session.attribute_group.name,
+        "seed": session.seed,
+        "start_level": play.start_level,
+        "board": {"columns": engine.COLS, "rows": engine.ROWS},
+        "tiles": session_tiles_public(session, names),
+        "attributes": names,
+        "atlas": {
+            "url": atlas.url,
+            "tile_size": atlas.tile_size,
+            "columns": atlas.columns,
+            "rows": atlas.rows,
+            "width": atlas.width,
+            "height": atlas.height,
+        },
+        "level": play.level,
+        "level_info": info,
+        "target": info["target"],
+        "error_limit": info["error_limit"],
+        "boosters": info["boosters"],
+        "phase": play.phase,
+        "score": play.score,
+        "total": play.total,
+        "errors": play.errors,
+        "matches": play.matches,
+        "xp": play.xp,
+        "refusals": play.refusals,
+        "actions_verified": play.actions_verified,
+        "digest": play.digest,
+        "state": state,
+        "created_at": session.created_at,
+    }
+
+
+def leaderboard() -> QuerySet[PlayerStats]:
+    """Players who played, best first: XP, then total score, then who got there first."""
+    order = [F("xp").desc(), F("total_score").desc(), F("player_id").asc()]
+    return (
+        PlayerStats.objects.filter(games__gt=0)
+        .select_related("player", "player__profile")
+        .annotate(rank=Window(RowNumber(), order_by=order))
+        .order_by(*order)
+    )
+
+
+def display_name(user) -> str:
+    profile = getattr(user, "profile", None)
+    return profile.name if profile is not None else user.get_username()
+
+
+def player_stats(user) -> PlayerStats:
+    """The player's stats (unsaved defaults for someone who never played)."""
+    return PlayerStats.objects.filter(player=user).first() or PlayerStats(player=user)
+
+
+def player_rank(stats: PlayerStats) -> int | None:
+    if stats.pk is None or stats.games == 0:
+        return None
+    better = PlayerStats.objects.filter(games__gt=0).filter(
+        Q(xp__gt=stats.xp)
+        | Q(xp=stats.xp, total_score__gt=stats.total_score)
+        | Q(xp=stats.xp, total_score=stats.total_score, player_id__lt=stats.player_id)
+    )
+    return better.count() + 1
+
+
+def player_profile(user) -> dict[str, Any]:
+    """Level, XP, unlocked boosters and the rest of a player's record."""
+    stats = player_stats(user)
+    return {
+        "display_name": display_name(user),
+        "level": stats.level,
+        "xp": stats.xp,
+        "games": stats.games,
+        "total_score": stats.total_score,
+        "best_score": stats.best_score,
+        "matches": stats.matches,
+        "reliability": round(stats.reliability, 3),
+        "honeypot_matches": stats.honeypot_seen,
+        "boosters": engine.level_info(stats.level)["boosters"],
+        "next_start_level": min(stats.level, conf.start_level_cap()),
+        "rank": player_rank(stats),
+    }

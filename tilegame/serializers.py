@@ -1,371 +1,163 @@
-"""Serializers of the robot REST API: every input field validated, output fields explicit.
-
-Input conventions
-    * ``attribute_group``: the group's id (digits) or its name; by name the client's own
-      group wins over a platform group (a client cannot create a group with a platform
-      group's name, so this only matters if the platform adds one later).
-    * ``bbox``: ``[x, y, w, h]`` in pixels, integers, the box inside the image. In a
-      multipart form send it as ``bbox=[10,20,30,40]`` or ``bbox=10,20,30,40`` (or the
-      field four times).
-    * ``hints``: attribute names of the group (a JSON list; in a form the field repeated,
-      or one comma-separated value).
-"""
+"""Serializers of the game API: inputs validate every field; outputs list their fields."""
 
 from __future__ import annotations
 
-import json
-import re
-from decimal import Decimal
-
-from django.core.exceptions import ValidationError as DjangoValidationError
-from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
-from crowdplatform.api import RejectUnknownFields
+from tilegame import conf
 
-from . import selectors
-from .images import ImageRejected, image_verify
-from .models import Attribute, AttributeGroup, Image, Label
-from .services.labels import MAX_MIN_MATCHES, bbox_check
-from .webhooks import CallbackUrlRejected, callback_url_check
-
-# ASCII digits only: "²".isdigit() is true and "--5" passes lstrip("-"), int() takes neither.
-INTEGER_TEXT = re.compile(r"-?[0-9]+")
+# No session gets anywhere near this many actions; a larger ``start`` could not even be
+# stored with a refusal (it was a 500 before this bound).
+MAX_START = 1_000_000_000
 
 
-def _client(serializer: serializers.Serializer):
-    return serializer.context["client"]
-
-
-@extend_schema_field({"type": "array", "items": {"type": "integer"}, "minItems": 4, "maxItems": 4})
-class BBoxField(serializers.Field):
-    """``[x, y, w, h]``: four integers, ``x, y >= 0``, ``w, h > 0``."""
-
-    default_error_messages = {
-        "invalid": "Give the box as [x, y, w, h]: four integers.",
-        "negative": "x and y must be >= 0.",
-        "empty": "w and h must be > 0.",
-    }
-
-    def get_value(self, dictionary):
-        if hasattr(dictionary, "getlist"):  # multipart / form data
-            values = dictionary.getlist(self.field_name)
-            if not values:
-                return serializers.empty
-            return values if len(values) > 1 else values[0]
-        return super().get_value(dictionary)
-
-    def to_internal_value(self, data):
-        if isinstance(data, str):
-            text = data.strip()
-            try:
-                data = json.loads(text) if text.startswith("[") else text.split(",")
-            except ValueError:
-                self.fail("invalid")
-        if not isinstance(data, list | tuple) or len(data) != 4:
-            self.fail("invalid")
-        values = []
-        for item in data:
-            if isinstance(item, bool):
-                self.fail("invalid")
-            if isinstance(item, int):
-                values.append(item)
-            elif isinstance(item, float) and item.is_integer():
-                values.append(int(item))
-            elif isinstance(item, str) and INTEGER_TEXT.fullmatch(item.strip()):
-                values.append(int(item.strip()))
-            else:
-                self.fail("invalid")
-        if values[0] < 0 or values[1] < 0:
-            self.fail("negative")
-        if values[2] <= 0 or values[3] <= 0:
-            self.fail("empty")
-        return values
-
-    def to_representation(self, value):
-        return list(value)
-
-
-def unknown_group_message(client, ref) -> str:
-    """Which groups the client could have meant (platform groups and its own)."""
-    names = list(
-        selectors.attribute_groups_visible(client=client).values_list("name", flat=True)[:21]
-    )
-    shown = ", ".join(names[:20]) + (", ..." if len(names) > 20 else "")
-    return (
-        f"Unknown attribute group {str(ref)[:64]!r}: give the id or name of one of "
-        f"{shown or 'none yet'} (GET /api/v1/attribute-groups/)."
-    )
-
-
-@extend_schema_field(
-    {"oneOf": [{"type": "integer"}, {"type": "string"}], "description": "id or name"}
-)
-class AttributeGroupRefField(serializers.Field):
-    """An attribute group the client may see, by id or name."""
-
-    default_error_messages = {"unknown": "Unknown attribute group."}
-
-    def to_internal_value(self, data):
-        client = _client(self.parent)
-        if isinstance(data, bool) or not isinstance(data, int | str) or not str(data).strip():
-            raise serializers.ValidationError(unknown_group_message(client, data))
-        group = selectors.attribute_group_resolve(client=client, ref=data)
-        if group is None:
-            raise serializers.ValidationError(unknown_group_message(client, data))
-        return group
-
-    def to_representation(self, value):
-        return value.name
-
-
-class HintsField(serializers.ListField):
-    """Attribute names; a single form value may hold several, comma-separated."""
-
-    child = serializers.CharField(max_length=64)
-
-    def to_internal_value(self, data):
-        if isinstance(data, str):
-            data = [data]
-        names = super().to_internal_value(data)
-        out: list[str] = []
-        for name in names:
-            out += [part.strip() for part in name.split(",") if part.strip()]
-        return out
-
-
-def _verified_file(value):
-    try:
-        return image_verify(value)
-    except ImageRejected as exc:
-        raise serializers.ValidationError(str(exc)) from exc
-
-
-class ImageUploadSerializer(RejectUnknownFields, serializers.Serializer):
-    file = serializers.FileField(allow_empty_file=False, use_url=False)
-
-    def validate_file(self, value):
-        return _verified_file(value)
-
-
-class ImageSerializer(serializers.ModelSerializer):
-    url = serializers.SerializerMethodField()
-
-    class Meta:
-        model = Image
-        fields = ["id", "sha256", "width", "height", "format", "size_bytes", "url", "created_at"]
-        read_only_fields = fields
-
-    def get_url(self, obj: Image) -> str:
-        request = self.context.get("request")
-        url = obj.file.url
-        return request.build_absolute_uri(url) if request is not None else url
-
-
-class AttributeSerializer(serializers.ModelSerializer):
-    class Meta:
-        model = Attribute
-        fields = ["id", "name", "supercategory"]
-        read_only_fields = ["id"]
-        extra_kwargs = {"supercategory": {"required": False}}
-
-
-class AttributeGroupSerializer(serializers.ModelSerializer):
-    attributes = AttributeSerializer(many=True, read_only=True)
-    platform = serializers.SerializerMethodField()
-    accept_confidence = serializers.DecimalField(
-        max_digits=5, decimal_places=4, coerce_to_string=False, read_only=True
-    )
-
-    class Meta:
-        model = AttributeGroup
-        fields = [
-            "id",
-            "name",
-            "description",
-            "platform",
-            "attributes",
-            "min_matches",
-            "accept_confidence",
-            "created_at",
-        ]
-        read_only_fields = fields
-
-    def get_platform(self, obj: AttributeGroup) -> bool:
-        return obj.owner_id is None
-
-
-class AttributeGroupCreateSerializer(RejectUnknownFields, serializers.Serializer):
-    name = serializers.CharField(max_length=64)
-    description = serializers.CharField(required=False, allow_blank=True, max_length=2000)
-    attributes = AttributeSerializer(many=True)
-    min_matches = serializers.IntegerField(required=False, min_value=1, max_value=MAX_MIN_MATCHES)
-    accept_confidence = serializers.DecimalField(
-        max_digits=5,
-        decimal_places=4,
+class SessionCreateSerializer(serializers.Serializer):
+    attribute_group = serializers.CharField(
         required=False,
-        min_value=Decimal("0.0001"),
-        max_value=Decimal("1"),
+        max_length=64,
+        help_text="Group id or platform group name; default: a random playable group.",
     )
 
 
-class _ImageChoiceMixin(serializers.Serializer):
-    """Exactly one of ``image`` (a file) and ``image_id`` (an image the client uploaded)."""
-
-    image = serializers.FileField(required=False, allow_empty_file=False, use_url=False)
-    image_id = serializers.IntegerField(required=False, min_value=1)
-
-    def validate_image(self, value):
-        return _verified_file(value)
-
-    def validate_image_id(self, value):
-        image = selectors.image_of_client(client=_client(self), image_id=value)
-        if image is None:
-            raise serializers.ValidationError(
-                f"Unknown image {value}: use the id POST /api/v1/images/ gave this client "
-                "(or send the file as image)."
-            )
-        return image
-
-    def _image_and_box(self, attrs):
-        upload, image = attrs.get("image"), attrs.get("image_id")
-        if (upload is None) == (image is None):
-            message = "Give exactly one of image (a file) and image_id."
-            raise serializers.ValidationError({"image": [message], "image_id": [message]})
-        source = upload if upload is not None else image
-        try:
-            bbox_check(attrs["bbox"], source.width, source.height)
-        except DjangoValidationError as exc:
-            raise serializers.ValidationError(exc.message_dict) from exc
-
-
-class LabelRequestCreateSerializer(RejectUnknownFields, _ImageChoiceMixin):
-    attribute_group = AttributeGroupRefField()
-    bbox = BBoxField()
-    hints = HintsField(required=False)
-    min_matches = serializers.IntegerField(required=False, min_value=1, max_value=MAX_MIN_MATCHES)
-    accept_confidence = serializers.DecimalField(
-        max_digits=5,
-        decimal_places=4,
-        required=False,
-        min_value=Decimal("0.0001"),
-        max_value=Decimal("1"),
+class MovesSerializer(serializers.Serializer):
+    seed = serializers.IntegerField(min_value=0, max_value=2**32 - 1)
+    start = serializers.IntegerField(
+        min_value=0,
+        max_value=MAX_START,
+        help_text="Index of the first action in the session's action log.",
     )
-    callback_url = serializers.URLField(required=False, allow_blank=True, max_length=500)
+    actions = serializers.ListField(
+        child=serializers.DictField(), allow_empty=True, help_text="Engine actions, in order."
+    )
+    digest = serializers.RegexField(
+        r"^[0-9a-f]{64}\Z", help_text="The client's state digest after these actions."
+    )
 
-    def validate_callback_url(self, value: str) -> str:
-        if value:
-            try:
-                callback_url_check(value)
-            except CallbackUrlRejected as exc:
-                raise serializers.ValidationError(str(exc)) from exc
+    def validate_actions(self, value):
+        limit = conf.max_actions_per_batch()
+        if len(value) > limit:
+            raise serializers.ValidationError(f"Send at most {limit} actions at once.")
         return value
 
-    def validate(self, attrs):
-        group: AttributeGroup = attrs["attribute_group"]
-        names = attrs.get("hints") or []
-        known = {a.name: a for a in group.attributes.all()}
-        unknown = [n for n in names if n not in known]
-        if unknown:
-            raise serializers.ValidationError(
-                {"hints": [f"Not attributes of {group.name!r}: {', '.join(unknown)}."]}
-            )
-        attrs["hints"] = [known[n] for n in dict.fromkeys(names)]
-        self._image_and_box(attrs)
-        return attrs
+
+class AtlasSerializer(serializers.Serializer):
+    url = serializers.CharField()
+    tile_size = serializers.IntegerField()
+    columns = serializers.IntegerField()
+    rows = serializers.IntegerField()
+    width = serializers.IntegerField()
+    height = serializers.IntegerField()
 
 
-class GroundTruthCreateSerializer(RejectUnknownFields, _ImageChoiceMixin):
-    bbox = BBoxField()
-    attribute = serializers.CharField(max_length=64)
-
-    def validate(self, attrs):
-        group: AttributeGroup = self.context["group"]
-        attribute = group.attributes.filter(name=attrs["attribute"]).first()
-        if attribute is None:
-            raise serializers.ValidationError(
-                {"attribute": [f"{attrs['attribute']!r} is not an attribute of {group.name!r}."]}
-            )
-        attrs["attribute"] = attribute
-        self._image_and_box(attrs)
-        return attrs
+class BoardSerializer(serializers.Serializer):
+    columns = serializers.IntegerField()
+    rows = serializers.IntegerField()
 
 
-class GroundTruthSerializer(serializers.ModelSerializer):
-    attribute = serializers.SlugRelatedField(slug_field="name", read_only=True)
-    bbox = BBoxField(read_only=True)
-
-    class Meta:
-        model = Label
-        fields = ["id", "status", "attribute", "image_id", "bbox", "created_at"]
-        read_only_fields = fields
+class TileSerializer(serializers.Serializer):
+    attribute = serializers.CharField(required=False, help_text="Known tiles.")
+    token = serializers.CharField(required=False, help_text="Unknown tiles: opaque.")
 
 
-class LabelRequestSerializer(serializers.ModelSerializer):
-    """A label request as its client sees it, with its statistics."""
+class LevelInfoSerializer(serializers.Serializer):
+    level = serializers.IntegerField()
+    target = serializers.IntegerField()
+    error_limit = serializers.IntegerField()
+    training = serializers.BooleanField()
+    boosters = serializers.DictField(child=serializers.IntegerField())
 
-    attribute_group = serializers.CharField(source="group.name", read_only=True)
-    attribute_group_id = serializers.IntegerField(source="group_id", read_only=True)
-    attribute = serializers.SerializerMethodField()
-    bbox = BBoxField(read_only=True)
-    hints = serializers.SerializerMethodField()
-    counts = serializers.SerializerMethodField()
-    wilson_95 = serializers.SerializerMethodField()
-    eta_seconds = serializers.SerializerMethodField()
-    callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
-    accept_confidence = serializers.DecimalField(
-        max_digits=5, decimal_places=4, coerce_to_string=False, read_only=True
-    )
 
-    class Meta:
-        model = Label
-        fields = [
-            "id",
-            "status",
-            "attribute_group",
-            "attribute_group_id",
-            "image_id",
-            "bbox",
-            "hints",
-            "attribute",
-            "confidence",
-            "matches",
-            "counts",
-            "wilson_95",
-            "eta_seconds",
-            "min_matches",
-            "accept_confidence",
-            "callback_url",
-            "created_at",
-            "accepted_at",
-            "withdrawn_at",
-        ]
-        read_only_fields = fields
+class SessionSerializer(serializers.Serializer):
+    id = serializers.IntegerField()
+    status = serializers.CharField()
+    attribute_group = serializers.CharField()
+    seed = serializers.IntegerField()
+    start_level = serializers.IntegerField()
+    board = BoardSerializer()
+    tiles = TileSerializer(many=True)
+    attributes = serializers.ListField(child=serializers.CharField())
+    atlas = AtlasSerializer()
+    level = serializers.IntegerField()
+    level_info = LevelInfoSerializer()
+    target = serializers.IntegerField()
+    error_limit = serializers.IntegerField()
+    boosters = serializers.DictField(child=serializers.IntegerField())
+    phase = serializers.IntegerField(help_text="0 playing, 1 level cleared, 2 game over")
+    score = serializers.IntegerField()
+    total = serializers.IntegerField()
+    errors = serializers.IntegerField()
+    matches = serializers.IntegerField()
+    xp = serializers.IntegerField()
+    refusals = serializers.IntegerField()
+    actions_verified = serializers.IntegerField()
+    digest = serializers.CharField()
+    state = serializers.DictField(help_text="The verified engine state (resync from it).")
+    created_at = serializers.DateTimeField()
 
-    def _counts(self, obj: Label) -> dict[str, int]:
-        cache = self.context.setdefault("_counts", {})
-        if obj.pk not in cache:
-            cache[obj.pk] = selectors.label_counts(obj)
-        return cache[obj.pk]
 
-    def get_attribute(self, obj: Label) -> str | None:
-        return obj.attribute.name if obj.attribute_id else None
+class SessionListSerializer(serializers.Serializer):
+    id = serializers.IntegerField(source="pk")
+    status = serializers.CharField()
+    attribute_group = serializers.CharField(source="attribute_group.name")
+    level = serializers.IntegerField()
+    total = serializers.IntegerField()
+    actions_verified = serializers.IntegerField()
+    created_at = serializers.DateTimeField()
 
-    def get_hints(self, obj: Label) -> list[str]:
-        return sorted(a.name for a in obj.hints.all())
 
-    def get_counts(self, obj: Label) -> dict[str, int]:
-        return self._counts(obj)
+class MovesResultSerializer(serializers.Serializer):
+    accepted = serializers.IntegerField(help_text="New actions verified by this call.")
+    duplicate = serializers.BooleanField(help_text="Everything sent was already verified.")
+    actions_verified = serializers.IntegerField()
+    digest = serializers.CharField()
+    status = serializers.CharField()
+    level = serializers.IntegerField()
+    level_info = LevelInfoSerializer()
+    phase = serializers.IntegerField()
+    score = serializers.IntegerField()
+    total = serializers.IntegerField()
+    errors = serializers.IntegerField()
+    matches = serializers.IntegerField()
+    xp = serializers.IntegerField(help_text="XP earned in this session.")
+    xp_gained = serializers.IntegerField()
+    player_xp = serializers.IntegerField()
+    player_level = serializers.IntegerField()
+    events = serializers.ListField(child=serializers.CharField())
 
-    @extend_schema_field(
-        {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
-    )
-    def get_wilson_95(self, obj: Label) -> list[float]:
-        return selectors.label_wilson_95(obj, self._counts(obj))
 
-    @extend_schema_field({"type": "number", "format": "double", "nullable": True})
-    def get_eta_seconds(self, obj: Label) -> float | None:
-        rates = self.context.setdefault("_rates", {})
-        if obj.status == Label.Status.REQUEST and obj.group_id not in rates:
-            rates[obj.group_id] = selectors.group_rate(group=obj.group)
-        return selectors.label_eta_seconds(obj, self._counts(obj), rates.get(obj.group_id))
+class RefusalSerializer(serializers.Serializer):
+    detail = serializers.CharField()
+    code = serializers.CharField()
+    index = serializers.IntegerField(allow_null=True)
+    refusals = serializers.IntegerField()
+    status = serializers.CharField()
+
+
+class LeaderboardEntrySerializer(serializers.Serializer):
+    rank = serializers.IntegerField()
+    display_name = serializers.SerializerMethodField()
+    xp = serializers.IntegerField()
+    level = serializers.IntegerField()
+    total_score = serializers.IntegerField()
+    best_score = serializers.IntegerField()
+    games = serializers.IntegerField()
+
+    def get_display_name(self, obj) -> str:
+        from tilegame.selectors import display_name
+
+        return display_name(obj.player)
+
+
+class PlayerSerializer(serializers.Serializer):
+    display_name = serializers.CharField()
+    level = serializers.IntegerField()
+    xp = serializers.IntegerField()
+    games = serializers.IntegerField()
+    total_score = serializers.IntegerField()
+    best_score = serializers.IntegerField()
+    matches = serializers.IntegerField()
+    reliability = serializers.FloatField()
+    honeypot_matches = serializers.IntegerField()
+    boosters = serializers.DictField(child=serializers.IntegerField())
+    next_start_level = serializers.IntegerField()
+    rank = serializers.IntegerField(allow_null=True)

@@ -2,7 +2,7 @@
 
 from django.urls import path
 
-from .game import views
+from tilegame import views
 
 urlpatterns = [
     path("play/", views.play, name="play"),

@@ -5,11 +5,12 @@ from __future__ import annotations
 from django.contrib import admin, messages
 from django.utils import timezone
 
-from .models import RobotClient, RobotToken, WorkerProfile
-from .services import robot_token_issue
+from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile
+from crowdplatform.accounts.services import robot_token_issue, robot_webhook_secret_rotate
+from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
 
 
-class RobotTokenInline(admin.TabularInline):
+class RobotTokenInline(TenantInlineMixin, admin.TabularInline):
     model = RobotToken
     extra = 0
     fields = ("prefix", "label", "created_at", "last_used_at", "revoked_at")
@@ -22,14 +23,14 @@ class RobotTokenInline(admin.TabularInline):
 
 
 @admin.register(RobotClient)
-class RobotClientAdmin(admin.ModelAdmin):
+class RobotClientAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("name", "owner", "verified", "is_active", "active_tokens", "created_at")
     list_filter = ("verified", "is_active")
     search_fields = ("name", "owner__username")
     readonly_fields = ("created_at",)
-    fields = ("name", "owner", "verified", "is_active", "webhook_secret", "created_at")
+    fields = ("name", "owner", "verified", "is_active", "created_at")
     inlines = [RobotTokenInline]
-    actions = ["issue_token", "revoke_tokens", "mark_verified"]
+    actions = ["issue_token", "revoke_tokens", "rotate_webhook_secret", "mark_verified"]
 
     @admin.display(description="active tokens")
     def active_tokens(self, obj: RobotClient) -> int:
@@ -52,14 +53,45 @@ class RobotClientAdmin(admin.ModelAdmin):
         )
         self.message_user(request, f"Revoked {n} token(s).")
 
+    @admin.action(description="Rotate the webhook secret (shown once)", permissions=["change"])
+    def rotate_webhook_secret(self, request, queryset) -> None:
+        for client in queryset:
+            secret = robot_webhook_secret_rotate(client=client)
+            self.message_user(
+                request,
+                f"New webhook secret for {client.name} (copy it now, it is not shown again; "
+                f"deliveries from now on are signed with it): {secret}",
+                messages.WARNING,
+            )
+
+    def get_actions(self, request):
+        actions = super().get_actions(request)
+        if not request.user.is_superuser:
+            actions.pop("mark_verified", None)
+        return actions
+
+    def get_readonly_fields(self, request, obj=None):
+        readonly = list(super().get_readonly_fields(request, obj))
+        if not request.user.is_superuser:
+            readonly += ["owner", "verified"]  # a requester cannot give robots away or verify them
+        return readonly
+
+    def save_model(self, request, obj, form, change):
+        if not change and not request.user.is_superuser:
+            obj.owner = request.user
+        super().save_model(request, obj, form, change)
+
     @admin.action(description="Mark as verified", permissions=["change"])
     def mark_verified(self, request, queryset) -> None:
+        if not request.user.is_superuser:
+            self.message_user(request, "Only platform admins verify robots.", messages.ERROR)
+            return
         n = queryset.update(verified=True)
         self.message_user(request, f"{n} client(s) verified.")
 
 
 @admin.register(RobotToken)
-class RobotTokenAdmin(admin.ModelAdmin):
+class RobotTokenAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("client", "prefix", "label", "created_at", "last_used_at", "revoked_at")
     list_filter = ("client",)
     readonly_fields = ("client", "prefix", "created_at", "last_used_at")
@@ -76,6 +108,6 @@ class RobotTokenAdmin(admin.ModelAdmin):
 
 
 @admin.register(WorkerProfile)
-class WorkerProfileAdmin(admin.ModelAdmin):
+class WorkerProfileAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("user", "display_name", "created_at")
     search_fields = ("user__username", "display_name")

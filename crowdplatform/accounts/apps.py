@@ -7,4 +7,4 @@ class AccountsConfig(AppConfig):
     verbose_name = "Accounts and robot clients"
 
     def ready(self) -> None:
-        from . import signals  # noqa: F401
+        from crowdplatform.accounts import signals  # noqa: F401

@@ -5,15 +5,53 @@ from __future__ import annotations
 from drf_spectacular.extensions import OpenApiAuthenticationExtension
 from rest_framework import authentication, exceptions
 
-from .selectors import token_lookup
-from .services import robot_token_touch
+from crowdplatform.accounts.selectors import token_lookup
+from crowdplatform.accounts.services import robot_token_touch
+
+
+class RobotPrincipal:
+    """Who a robot token authenticates as: the robot client itself.
+
+    Quacks like an authenticated, unprivileged user for DRF (throttles key on ``pk``,
+    which is ``robot-<client id>`` and so never equal to a person's id). It has no
+    permissions and is never staff: robots act only through the API.
+    """
+
+    is_authenticated = True
+    is_anonymous = False
+    is_active = True
+    is_staff = False
+    is_superuser = False
+
+    def __init__(self, client) -> None:
+        self.client = client
+        self.pk = self.id = f"robot-{client.pk}"
+
+    def get_username(self) -> str:
+        return f"robot:{self.client.name}"
+
+    username = property(get_username)
+
+    def has_perm(self, perm, obj=None) -> bool:
+        return False
+
+    def has_perms(self, perms, obj=None) -> bool:
+        return False
+
+    def has_module_perms(self, app_label) -> bool:
+        return False
+
+    def __str__(self) -> str:
+        return self.get_username()
 
 
 class RobotTokenAuthentication(authentication.BaseAuthentication):
     """Authenticates a robot client's token.
 
-    ``request.user`` becomes the client's owner and ``request.auth`` the RobotToken, so
-    views find the client with ``request.auth.client`` (see ``robot_client_of``).
+    ``request.user`` becomes a :class:`RobotPrincipal` for the client (not its owner's
+    user account), so throttles and "per caller" limits count each robot on its own, apart
+    from its owner's browser and from the owner's other robots; ``request.auth`` is the
+    RobotToken (views find the client with ``robot_client_of``).
     """
 
     keyword = "Token"
@@ -44,7 +82,7 @@ class RobotTokenAuthentication(authentication.BaseAuthentication):
         if not token.client.owner.is_active:
             raise exceptions.AuthenticationFailed("The owner of this robot client is inactive.")
         robot_token_touch(token=token)
-        return (token.client.owner, token)
+        return (RobotPrincipal(token.client), token)
 
     def authenticate_header(self, request) -> str:
         return self.keyword

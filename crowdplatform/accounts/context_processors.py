@@ -1,4 +1,4 @@
-from .selectors import user_is_requester
+from crowdplatform.accounts.selectors import user_is_requester
 
 
 def roles(request):

@@ -7,7 +7,7 @@ from django.contrib.auth import get_user_model
 from django.contrib.auth.forms import AuthenticationForm, UserCreationForm
 from django.core.cache import cache
 
-from .models import WorkerProfile
+from crowdplatform.accounts.models import WorkerProfile
 
 
 class SignupForm(UserCreationForm):
@@ -44,8 +44,8 @@ class LoginThrottleMixin:
         return f"login-failures:{digest}"
 
     def clean(self):
-        limit = int(getattr(settings, "LOGIN_FAILURE_LIMIT", 10))
-        window = int(getattr(settings, "LOGIN_FAILURE_WINDOW", 900))
+        limit = int(settings.LOGIN_FAILURE_LIMIT)
+        window = int(settings.LOGIN_FAILURE_WINDOW)
         key = self._throttle_key()
         if cache.get(key, 0) >= limit:
             raise forms.ValidationError(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rest_framework.permissions import BasePermission
 
-from .models import RobotToken
+from crowdplatform.accounts.models import RobotToken
 
 
 class IsRobotClient(BasePermission):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .models import RobotClient, RobotToken, hash_token
-from .services import REQUESTERS_GROUP
+from crowdplatform.accounts.models import RobotClient, RobotToken, hash_token
+from crowdplatform.accounts.services import REQUESTERS_GROUP
 
 
 def token_lookup(*, raw: str) -> RobotToken | None:

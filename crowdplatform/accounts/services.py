@@ -10,15 +10,20 @@ from django.contrib.auth.models import Group, Permission
 from django.db import transaction
 from django.utils import timezone
 
-from .models import RobotClient, RobotToken, WorkerProfile, hash_token
+from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile, hash_token
 
 REQUESTERS_GROUP = "requesters"
 # Apps whose models requesters manage in the admin.
-REQUESTER_APPS = ("hits", "tilegame", "robots")
+REQUESTER_APPS = ("hits", "labels", "media", "webhooks", "tilegame", "learning")
 # Models of other apps that requesters may look at or act on. Not auth.User: like
 # Mechanical Turk, a requester knows workers by name and id, never their email address.
 REQUESTER_EXTRA = {
-    "accounts": ("view_robotclient", "view_robottoken", "view_workerprofile"),
+    "accounts": (
+        "view_robotclient",
+        "change_robotclient",
+        "view_robottoken",
+        "change_robottoken",
+    ),
 }
 LAST_USED_RESOLUTION = timedelta(seconds=60)
 
@@ -88,3 +93,13 @@ def robot_token_touch(*, token: RobotToken) -> None:
     if token.last_used_at is None or now - token.last_used_at >= LAST_USED_RESOLUTION:
         RobotToken.objects.filter(pk=token.pk).update(last_used_at=now)
         token.last_used_at = now
+
+
+def robot_webhook_secret_rotate(*, client: RobotClient) -> str:
+    """Give the client a new webhook secret; returns it (shown once by the caller)."""
+    from crowdplatform.accounts.models import new_webhook_secret
+
+    secret = new_webhook_secret()
+    RobotClient.objects.filter(pk=client.pk).update(webhook_secret=secret)
+    client.webhook_secret = secret
+    return secret

@@ -7,6 +7,6 @@ from django.dispatch import receiver
 @receiver(post_migrate)
 def refresh_requesters_group(sender, **kwargs) -> None:
     # Runs once per migrated app; only the last refresh matters, and it is cheap.
-    from .services import requester_group_ensure
+    from crowdplatform.accounts.services import requester_group_ensure
 
     requester_group_ensure()

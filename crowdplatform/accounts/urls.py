@@ -1,8 +1,8 @@
 from django.contrib.auth import views as auth_views
 from django.urls import path
 
-from . import views
-from .forms import ThrottledLoginForm
+from crowdplatform.accounts import views
+from crowdplatform.accounts.forms import ThrottledLoginForm
 
 urlpatterns = [
     path("signup/", views.signup, name="signup"),

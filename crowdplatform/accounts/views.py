@@ -14,9 +14,9 @@ from rest_framework.decorators import api_view
 from rest_framework.request import Request
 from rest_framework.response import Response
 
-from .forms import ProfileForm, SignupForm
-from .selectors import robot_client_of, user_is_requester
-from .services import profile_get_or_create, worker_signup
+from crowdplatform.accounts.forms import ProfileForm, SignupForm
+from crowdplatform.accounts.selectors import robot_client_of, user_is_requester
+from crowdplatform.accounts.services import profile_get_or_create, worker_signup
 
 
 @require_http_methods(["GET", "POST"])

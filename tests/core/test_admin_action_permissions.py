@@ -57,8 +57,8 @@ def test_view_only_staff_get_the_exports_and_none_of_the_writes():
     viewer = _staff_with(
         "hits.view_campaign",
         "hits.view_assignment",
-        "tilegame.view_label",
-        "tilegame.view_webhookdelivery",
+        "labels.view_label",
+        "webhooks.view_webhookdelivery",
         "accounts.view_robotclient",
         "accounts.view_robottoken",
     )
@@ -74,7 +74,7 @@ def test_view_only_staff_get_the_exports_and_none_of_the_writes():
         "export_demonstrations_json",
     }
     assert offered["hits.Assignment"] == {"export_selected_csv", "export_selected_json"}
-    for label in ("tilegame.Label", "tilegame.WebhookDelivery", "accounts.RobotClient"):
+    for label in ("labels.Label", "webhooks.WebhookDelivery", "accounts.RobotClient"):
         assert offered[label] == set(), label
 
 

@@ -57,7 +57,7 @@ def test_schema_validates_without_warnings():
 
 def test_list_endpoints_use_pagination_and_throttling_defaults(settings):
     rf = settings.REST_FRAMEWORK
-    assert rf["DEFAULT_PAGINATION_CLASS"] == "crowdplatform.api.Pagination"
+    assert rf["DEFAULT_PAGINATION_CLASS"] == "crowdplatform.core.api.Pagination"
     assert rf["DEFAULT_THROTTLE_RATES"]["anon"]
 
 
@@ -65,9 +65,39 @@ def test_clients_over_their_rate_get_429(robot_api):
     from rest_framework.settings import api_settings
     from rest_framework.throttling import UserRateThrottle
 
-    UserRateThrottle.THROTTLE_RATES = {**api_settings.DEFAULT_THROTTLE_RATES, "user": "3/min"}
+    UserRateThrottle.THROTTLE_RATES = {**api_settings.DEFAULT_THROTTLE_RATES, "robot": "3/min"}
     try:
         codes = [robot_api.get("/api/v1/me/").status_code for _ in range(5)]
     finally:
         UserRateThrottle.THROTTLE_RATES = api_settings.DEFAULT_THROTTLE_RATES
     assert codes == [200, 200, 200, 429, 429]
+
+
+def test_each_robot_has_its_own_throttle_bucket_apart_from_its_owner(db):
+    """Two robots of one owner, and the owner's browser, never share a bucket."""
+    from rest_framework.settings import api_settings
+    from rest_framework.test import APIClient
+    from rest_framework.throttling import UserRateThrottle
+
+    from crowdplatform.accounts.services import robot_client_create
+    from tests.factories import UserFactory
+
+    owner = UserFactory(username="owner")
+    clients = []
+    for name in ("robot-one", "robot-two"):
+        client = APIClient()
+        _, raw = robot_client_create(name=name, owner=owner)
+        client.credentials(HTTP_AUTHORIZATION=f"Token {raw}")
+        clients.append(client)
+    browser = APIClient()
+    browser.force_login(owner)
+    rates = {**api_settings.DEFAULT_THROTTLE_RATES, "robot": "2/min", "user": "2/min"}
+    UserRateThrottle.THROTTLE_RATES = rates
+    try:
+        first = [clients[0].get("/api/v1/me/").status_code for _ in range(3)]
+        second = [clients[1].get("/api/v1/me/").status_code for _ in range(2)]
+        own = [browser.get("/api/v1/me/").status_code for _ in range(2)]
+    finally:
+        UserRateThrottle.THROTTLE_RATES = api_settings.DEFAULT_THROTTLE_RATES
+    assert first == [200, 200, 429]
+    assert second == [200, 200] and own == [200, 200]

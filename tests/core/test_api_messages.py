@@ -71,7 +71,7 @@ def test_an_unknown_group_lists_the_groups_the_client_can_use(robot_api):
 
 
 def test_another_clients_group_is_not_listed(robot, robot_api, other_robot_api):
-    from tilegame import services
+    from crowdplatform.labels import services
 
     robot[0].verified = True
     robot[0].save(update_fields=["verified"])
@@ -113,7 +113,7 @@ def test_an_unknown_kind_lists_the_known_ones(robot_api):
 def test_a_misspelt_field_is_a_400_naming_it_not_silently_ignored(
     robot, robot_api, path, body, typo
 ):
-    from tilegame.models import AttributeGroup, Label
+    from crowdplatform.labels.models import AttributeGroup, Label
 
     robot[0].verified = True
     robot[0].save(update_fields=["verified"])

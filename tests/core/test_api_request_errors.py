@@ -9,7 +9,7 @@ import pytest
 from django.core.exceptions import ValidationError
 from django.test import override_settings
 
-from tilegame.models import Label
+from crowdplatform.labels.models import Label
 
 pytestmark = pytest.mark.django_db
 
@@ -46,7 +46,7 @@ def test_too_many_multipart_fields_is_a_json_400(robot_api):
 
 
 def test_a_django_validation_error_escaping_a_view_is_a_400_naming_the_field(rf):
-    from crowdplatform.api import exception_handler
+    from crowdplatform.core.api import exception_handler
 
     response = exception_handler(ValidationError({"bbox": ["outside the image"]}), {})
     assert response.status_code == 400

@@ -58,7 +58,7 @@ API_RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/v1/campaigns/{id}/pause/"): ROBOT,
     ("POST", "/api/v1/campaigns/{id}/finish/"): ROBOT,
     ("GET", "/api/v1/campaigns/{id}/results/"): ROBOT,
-    # the game (tilegame.game.api)
+    # the game (tilegame.api)
     ("GET", "/api/v1/game/sessions/"): WORKER,
     ("POST", "/api/v1/game/sessions/"): WORKER,
     ("GET", "/api/v1/game/sessions/{id}/"): WORKER,
@@ -261,8 +261,8 @@ def _campaign(robot_api) -> Callable[[], Any]:
 
 
 def _label_request(robot) -> tuple[int, Callable[[], Any]]:
+    from crowdplatform.labels.models import Label
     from tests.tilegame.factories import label_request
-    from tilegame.models import Label
 
     label = label_request(robot[0])
     return label.pk, lambda: Label.objects.filter(pk=label.pk).values("status").get()
@@ -276,8 +276,8 @@ def _image(robot) -> tuple[int, Callable[[], Any]]:
 
 
 def _own_group(robot) -> tuple[int, Callable[[], Any]]:
-    from tilegame import services
-    from tilegame.models import Label
+    from crowdplatform.labels import services
+    from crowdplatform.labels.models import Label
 
     client = robot[0]
     client.verified = True
@@ -290,16 +290,14 @@ def _own_group(robot) -> tuple[int, Callable[[], Any]]:
 
 def _game_session(worker_client, robot) -> tuple[int, Callable[[], Any]]:
     from tests.tilegame.game_factories import Player, playable_group
-    from tilegame.game_models import GameSessionState
+    from tilegame.models import GameSession
 
     playable_group(robot[0], per_attribute=2, requests=1)
     player = Player.start(worker_client)
     return (
         player.id,
         lambda: (
-            GameSessionState.objects.filter(session_id=player.id)
-            .values("actions_verified", "refusals")
-            .get()
+            GameSession.objects.filter(pk=player.id).values("actions_verified", "refusals").get()
         ),
     )
 

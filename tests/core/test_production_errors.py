@@ -22,7 +22,7 @@ PRODUCTION = {
 PROBE = """
 import json
 from django.conf import settings
-from tilegame.webhooks import allow_private_hosts
+from crowdplatform.core.http import allow_private_hosts
 print(json.dumps({
     "debug": settings.DEBUG,
     "renderers": settings.REST_FRAMEWORK["DEFAULT_RENDERER_CLASSES"],

@@ -6,14 +6,14 @@ from __future__ import annotations
 import pytest
 from django.test import Client
 
+from crowdplatform.media.models import Image
 from crowdplatform.middleware import max_body_bytes
-from tilegame.models import Image
 
 pytestmark = pytest.mark.django_db
 
 
 def test_the_default_limit_leaves_room_for_the_largest_image_upload(settings):
-    from tilegame.images import max_bytes
+    from crowdplatform.media.images import max_bytes
 
     assert max_body_bytes() > max_bytes()
     assert max_body_bytes() > settings.DATA_UPLOAD_MAX_MEMORY_SIZE

@@ -9,7 +9,7 @@ from tests.e2e.conftest import login
 from tests.factories import PASSWORD, UserFactory, robot_with_token
 from tests.tilegame.game_factories import playable_group
 from tilegame import engine
-from tilegame.game_models import GameSessionState, MoveBatch
+from tilegame.models import GameSession, MoveBatch
 
 pytestmark = [pytest.mark.e2e, pytest.mark.django_db(transaction=True)]
 
@@ -82,7 +82,7 @@ def test_a_player_clears_a_level_by_dragging_and_the_server_agrees(page):
     shown_score = _number(page, "#hud-score")
     shown_total = _number(page, "#hud-total")
     verified = _number(page, "#hud-verified")
-    play = GameSessionState.objects.get(pk=session_id)
+    play = GameSession.objects.get(pk=session_id)
     assert play.actions_verified == drawn
     assert play.phase == engine.CLEARED and play.level == 1
     assert shown_score == play.score >= engine.level_info(1)["target"]
@@ -115,7 +115,7 @@ def test_a_refused_batch_makes_the_page_resync_to_the_verified_state(page):
     session_id = page.evaluate("window.__game.sessionId")
     _drag(page, page.evaluate("window.__game.validChains(1)[0]"))
     _wait_idle(page)
-    verified_total = GameSessionState.objects.get(pk=session_id).total
+    verified_total = GameSession.objects.get(pk=session_id).total
     # a cheat edits the page's state: the next batch's digest is not the server's replay
     page.evaluate(
         "window.__game.state.score += 1000; window.__game.state.total += 1000;"
@@ -124,5 +124,5 @@ def test_a_refused_batch_makes_the_page_resync_to_the_verified_state(page):
     page.evaluate("window.__game.flush()")
     page.wait_for_function("document.querySelector('#status').textContent.includes('restored')")
     assert _number(page, "#hud-total") == verified_total
-    assert GameSessionState.objects.get(pk=session_id).refusals == 1
-    assert GameSessionState.objects.get(pk=session_id).total == verified_total
+    assert GameSession.objects.get(pk=session_id).refusals == 1
+    assert GameSession.objects.get(pk=session_id).total == verified_total

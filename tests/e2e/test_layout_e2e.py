@@ -14,7 +14,7 @@ from hits.models import Assignment
 from hits.services import HitItem, campaign_create
 from tests.e2e.conftest import login
 from tests.factories import PASSWORD, UserFactory
-from tilegame.game_models import PlayerStats
+from tilegame.models import PlayerStats
 
 pytestmark = [pytest.mark.e2e, pytest.mark.django_db(transaction=True)]
 

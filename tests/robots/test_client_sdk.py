@@ -7,10 +7,10 @@ import io
 import pytest
 
 from crowdplatform.accounts.services import robot_token_issue
+from crowdplatform.labels.models import Label
 from robots.client import Client, CrowdPlatformError
 from tests.factories import RobotClientFactory
 from tests.tilegame.factories import ground_truth, platform_group, png_bytes
-from tilegame.models import Label
 
 pytestmark = pytest.mark.django_db(transaction=True)
 

@@ -8,14 +8,14 @@ from django.test import Client
 from rest_framework.test import APIClient
 
 from crowdplatform.accounts.services import requester_group_ensure
-from robots import selectors, services
-from robots.models import GoalModelVersion
+from robots.learning import selectors, services
+from robots.learning.models import GoalModelVersion
 from tests.factories import PASSWORD, UserFactory
 from tests.robots.factories import grid_from_rows, synthetic_demos
 
 pytestmark = pytest.mark.django_db
 
-CHANGELIST = "/admin/robots/goalmodelversion/"
+CHANGELIST = "/admin/learning/goalmodelversion/"
 
 
 @pytest.fixture(autouse=True)

@@ -7,10 +7,10 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
-from robots import selectors, services
 from robots.imitation.goal_model import GoalModel
-from robots.models import GoalModelVersion
-from robots.tasks import goal_model_train_task
+from robots.learning import selectors, services
+from robots.learning.models import GoalModelVersion
+from robots.learning.tasks import goal_model_train_task
 from tests.robots.factories import FakeDemonstration, synthetic_demos
 
 pytestmark = pytest.mark.django_db

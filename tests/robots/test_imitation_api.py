@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from rest_framework.test import APIClient
 
-from robots import selectors, services
 from robots.imitation.search import difficulty, visual_distance
-from robots.models import GoalModelVersion
+from robots.learning import selectors, services
+from robots.learning.models import GoalModelVersion
 from tests.factories import UserFactory
 from tests.robots.factories import (
     FakeDemonstration,

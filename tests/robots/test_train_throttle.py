@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from robots.models import GoalModelVersion
+from robots.learning.models import GoalModelVersion
 
 pytestmark = pytest.mark.django_db
 TRAIN = "/api/v1/imitation/train/"

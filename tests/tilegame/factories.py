@@ -7,8 +7,9 @@ import itertools
 
 from PIL import Image as PILImage
 
-from tilegame import services
-from tilegame.models import AttributeGroup, GameSession, Label
+from crowdplatform.labels import services
+from crowdplatform.labels.models import AttributeGroup, Label
+from tilegame.models import GameSession
 
 _colours = itertools.count(1)
 

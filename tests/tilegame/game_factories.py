@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from crowdplatform.labels.models import AttributeGroup
 from tests.tilegame.factories import ground_truth, label_request, platform_group
 from tilegame import engine
-from tilegame.game_models import PlayerStats, SessionTile
-from tilegame.models import AttributeGroup
+from tilegame.models import PlayerStats, SessionTile
 
 ATTRIBUTES = (("soft", ""), ("medium", ""), ("hard", ""))
 

@@ -1,28 +1,42 @@
-"""Requesters can inspect game sessions, refusals and players' reliability in the admin."""
+"""Platform admins inspect game sessions, refusals and players' reliability in the admin;
+requesters do not (players' game records are not a robot's objects; see core.tenancy)."""
 
 import pytest
 from django.test import Client
 
 from crowdplatform.accounts.services import requester_create
-from tilegame.game_models import PlayerStats
+from tilegame.models import PlayerStats
 
 pytestmark = pytest.mark.django_db
 
 
 @pytest.fixture
 def requester_browser():
+    """A platform admin (superuser) in the admin."""
+    from django.contrib.auth import get_user_model
+
     browser = Client()
-    browser.force_login(requester_create(username="req", password="correct-Horse-battery-7"))
+    admin_user = get_user_model().objects.create_superuser("root", "", "correct-Horse-battery-7")
+    browser.force_login(admin_user)
     return browser
 
 
-def test_requester_sees_player_stats_and_honeypot_pages(requester_browser, worker):
+def test_platform_admin_sees_player_stats_and_honeypot_pages(requester_browser, worker):
     PlayerStats.objects.create(player=worker, xp=420, level=3, honeypot_seen=4, honeypot_correct=3)
     page = requester_browser.get("/admin/tilegame/playerstats/")
     assert page.status_code == 200
     assert b"alice" in page.content and b"420" in page.content
     assert requester_browser.get("/admin/tilegame/honeypotresult/").status_code == 200
     assert requester_browser.get("/admin/tilegame/gamesession/").status_code == 200
+
+
+def test_a_requester_does_not_see_players_game_records(worker):
+    PlayerStats.objects.create(player=worker, xp=420)
+    browser = Client()
+    browser.force_login(requester_create(username="req", password="correct-Horse-battery-7"))
+    for page in ("playerstats", "honeypotresult", "gamesession"):
+        assert browser.get(f"/admin/tilegame/{page}/").status_code == 403, page
+    assert b"/admin/tilegame/" not in browser.get("/admin/").content
 
 
 def test_worker_is_kept_out_of_the_game_admin(worker_client):

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from crowdplatform.labels.models import Attribute, AttributeGroup, Label
+from crowdplatform.media.models import Image
 from tests.factories import robot_with_token
 from tests.tilegame.factories import platform_group, png_bytes, upload_file
-from tilegame.models import Attribute, AttributeGroup, Image, Label
 
 pytestmark = pytest.mark.django_db
 

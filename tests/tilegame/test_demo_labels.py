@@ -8,8 +8,9 @@ import pytest
 from PIL import Image as PILImage
 
 from crowdplatform.demo import demo_accounts_ensure
-from tilegame import demo, selectors
-from tilegame.models import Attribute, AttributeGroup, Image, Label
+from crowdplatform.labels import demo, selectors
+from crowdplatform.labels.models import Attribute, AttributeGroup, Label
+from crowdplatform.media.models import Image
 
 pytestmark = pytest.mark.django_db
 

@@ -8,7 +8,7 @@ from rest_framework.test import APIClient
 from tests.factories import UserFactory
 from tests.tilegame.game_factories import Player, playable_group
 from tilegame import engine
-from tilegame.game_models import PlayerStats
+from tilegame.models import PlayerStats
 
 pytestmark = pytest.mark.django_db
 
@@ -84,7 +84,7 @@ def test_the_play_page_loads_the_engine_module(client, worker):
 def test_the_profile_section_shows_level_xp_and_boosters(client, worker):
     from django.template.loader import render_to_string
 
-    from tilegame.game.views import profile_section
+    from tilegame.views import profile_section
 
     fresh = profile_section(worker)["context"]  # never played: level 1, nothing unlocked
     assert (fresh["level"], fresh["xp"], fresh["boosters"], fresh["rank"]) == (1, 0, {}, None)

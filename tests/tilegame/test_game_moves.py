@@ -10,17 +10,17 @@ import pytest
 from django.db import connection
 from django.utils import timezone
 
+from crowdplatform.labels.models import Label, Match
 from tests.tilegame.game_factories import Player, playable_group, trained
 from tilegame import engine
-from tilegame.game_models import (
-    GameSessionState,
+from tilegame.models import (
+    GameSession,
     HoneypotResult,
     MoveBatch,
     PlayerStats,
     RefusedSubmission,
     SessionTile,
 )
-from tilegame.models import GameSession, Label, Match
 
 pytestmark = pytest.mark.django_db
 
@@ -42,7 +42,7 @@ def player(worker_client, group):
 
 
 def _snapshot(session_id: int) -> tuple:
-    play = GameSessionState.objects.get(pk=session_id)
+    play = GameSession.objects.get(pk=session_id)
     return (
         play.actions_verified,
         play.digest,
@@ -55,7 +55,7 @@ def _snapshot(session_id: int) -> tuple:
 
 
 def _refusals(session_id: int) -> int:
-    return GameSessionState.objects.get(pk=session_id).refusals
+    return GameSession.objects.get(pk=session_id).refusals
 
 
 def _trained_player(worker_client, worker) -> Player:
@@ -91,7 +91,7 @@ def test_verified_moves_update_score_errors_and_xp(player, worker):
     assert data["digest"] == engine.digest(player.state)
     points = sum(r["points"] for r in player.results if r["kind"] == "clear")
     assert data["xp_gained"] == points == data["player_xp"]
-    play = GameSessionState.objects.get(pk=player.id)
+    play = GameSession.objects.get(pk=player.id)
     assert play.state_json == engine.state_to_json(player.state)
     assert PlayerStats.objects.get(player=worker).total_score == player.state.total
 
@@ -256,7 +256,7 @@ def test_a_lost_level_ends_the_session_and_later_moves_are_refused(player, worke
     assert data["phase"] == engine.OVER and data["status"] == "finished"
     session = GameSession.objects.get(pk=player.id)
     assert session.status == GameSession.Status.FINISHED
-    assert session.play_state.closed_reason == "game_over"
+    assert session.closed_reason == "game_over"
     before = _snapshot(player.id)
     player.actions.append({"type": "next"})
     response = player.api.post(
@@ -310,7 +310,7 @@ def test_too_many_refusals_close_the_session(player, settings):
     assert second["refusals"] == 2 and second["status"] == "abandoned"
     session = GameSession.objects.get(pk=player.id)
     assert session.status == GameSession.Status.ABANDONED
-    assert session.play_state.closed_reason == "refusals"
+    assert session.closed_reason == "refusals"
     assert player.submit().json()["code"] == "session_finished"
 
 
@@ -380,4 +380,4 @@ def test_concurrent_resubmissions_record_the_match_exactly_once(
     assert MoveBatch.objects.filter(session_id=player.id).count() == 1
     label = Label.objects.get(pk=Match.objects.get().label_id)
     assert label.matches == 1
-    assert GameSessionState.objects.get(pk=player.id).refusals == 0
+    assert GameSession.objects.get(pk=player.id).refusals == 0

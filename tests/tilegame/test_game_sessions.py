@@ -10,11 +10,11 @@ from django.core.files.storage import default_storage
 from PIL import Image as PILImage
 from rest_framework.test import APIClient
 
+from crowdplatform.labels.models import Label
 from tests.tilegame.factories import platform_group
 from tests.tilegame.game_factories import Player, playable_group, trained
 from tilegame import engine
-from tilegame.game_models import GameSessionState, PlayerStats, SessionTile
-from tilegame.models import GameSession, Label
+from tilegame.models import GameSession, PlayerStats, SessionTile
 
 pytestmark = pytest.mark.django_db
 
@@ -78,7 +78,7 @@ def test_the_atlas_is_one_png_with_every_tile_and_is_reused(worker_client, group
     data = worker_client.post("/api/v1/game/sessions/", {}, format="json").json()
     atlas = data["atlas"]
     assert atlas["columns"] * atlas["rows"] >= len(data["tiles"])
-    name = GameSessionState.objects.get(pk=data["id"]).atlas_name
+    name = GameSession.objects.get(pk=data["id"]).atlas_name
     with default_storage.open(name) as fh:
         image = PILImage.open(io.BytesIO(fh.read()))
         assert image.format == "PNG"
@@ -87,16 +87,16 @@ def test_the_atlas_is_one_png_with_every_tile_and_is_reused(worker_client, group
     assert atlas["url"].endswith(name.split("/")[-1])
     # the same tiles in the same order are compiled once
     session = GameSession.objects.get(pk=data["id"])
-    from tilegame.game.atlas import atlas_build
+    from tilegame.atlas import atlas_build
 
     labels = [t.label for t in SessionTile.objects.filter(session=session).order_by("index")]
     assert atlas_build(labels=labels, tile_size=atlas["tile_size"]).name == name
 
 
 def test_tiles_are_cropped_to_their_bounding_box(worker_client, robot, settings):
+    from crowdplatform.labels import services
     from tests.tilegame.factories import stored_image
-    from tilegame import services
-    from tilegame.game.atlas import atlas_build
+    from tilegame.atlas import atlas_build
 
     group = platform_group("stiffness")
     image = stored_image(robot[0], width=64, height=48)  # one flat colour, white pixel (0, 0)
@@ -148,7 +148,7 @@ def test_a_new_session_closes_the_previous_one(worker_client, group):
     Player.start(worker_client)
     session = GameSession.objects.get(pk=first.id)
     assert session.status == GameSession.Status.ABANDONED
-    assert session.play_state.closed_reason == "replaced"
+    assert session.closed_reason == "replaced"
     listed = worker_client.get("/api/v1/game/sessions/?status=active").json()["results"]
     assert len(listed) == 1 and listed[0]["id"] != first.id
 
@@ -193,6 +193,6 @@ def test_a_stranger_cannot_see_or_play_another_players_session(worker_client, st
     response = other.post(f"/api/v1/game/sessions/{player.id}/moves/", body, format="json")
     assert response.status_code == 404
     assert other.get("/api/v1/game/sessions/").json()["results"] == []
-    play = GameSessionState.objects.get(pk=player.id)
+    play = GameSession.objects.get(pk=player.id)
     assert play.actions_verified == 0 and play.refusals == 0  # a stranger counts nothing
     assert player.submit().status_code == 200

@@ -10,9 +10,9 @@ import zlib
 import pytest
 from PIL import Image as PILImage
 
+from crowdplatform.media.images import ImageRejected, image_verify, tile_crop
+from crowdplatform.media.models import Image, ImageUpload
 from tests.tilegame.factories import png_bytes, upload_file
-from tilegame.images import ImageRejected, image_verify, tile_crop
-from tilegame.models import Image, ImageUpload
 
 pytestmark = pytest.mark.django_db
 
@@ -68,13 +68,13 @@ def test_decompression_bomb_is_refused_before_decoding(settings):
     assert len(bomb) < 100
     with pytest.raises(ImageRejected, match="too large"):
         image_verify(bomb)
-    settings.TILEGAME_MAX_IMAGE_PIXELS = 1000
+    settings.MEDIA_MAX_IMAGE_PIXELS = 1000
     with pytest.raises(ImageRejected, match="too large"):
         image_verify(png_bytes(40, 30))  # 1200 pixels
 
 
 def test_byte_limit(settings):
-    settings.TILEGAME_MAX_IMAGE_BYTES = 100
+    settings.MEDIA_MAX_IMAGE_BYTES = 100
     with pytest.raises(ImageRejected, match="larger than 100 bytes"):
         image_verify(png_bytes(64, 64))
 

@@ -6,6 +6,8 @@ import json
 
 import pytest
 
+from crowdplatform.labels.models import Label
+from crowdplatform.media.models import Image
 from tests.tilegame.factories import (
     game_session,
     label_request,
@@ -14,7 +16,6 @@ from tests.tilegame.factories import (
     record,
     upload_file,
 )
-from tilegame.models import Image, Label
 
 pytestmark = pytest.mark.django_db
 
@@ -184,7 +185,7 @@ def test_a_bad_image_file_or_bad_box_with_a_new_image_stores_nothing(robot_api, 
         format="multipart",
     )
     assert outside.status_code == 400 and "bbox" in outside.json()
-    settings.TILEGAME_MAX_IMAGE_BYTES = 1000
+    settings.MEDIA_MAX_IMAGE_BYTES = 1000
     huge = robot_api.post(
         "/api/v1/label-requests/",
         {**base, "image": upload_file(png_bytes(400, 400, colour=None))},
@@ -264,7 +265,7 @@ def test_unauthenticated_is_401_and_session_users_403(anon_client, worker_client
 
 
 def test_withdraw_keeps_the_label_and_takes_it_out_of_games(robot, robot_api, group):
-    from tilegame.selectors import open_requests_for_game
+    from crowdplatform.labels.selectors import open_requests_for_game
 
     label = label_request(robot[0], group)
     attributes = list(group.attributes.all())

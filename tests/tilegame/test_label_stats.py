@@ -8,6 +8,11 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
+from crowdplatform.labels import selectors
+from crowdplatform.labels.matching_rate import PAPER_CM
+from crowdplatform.labels.models import Label, Match, RateEstimate
+from crowdplatform.labels.services import label_withdraw, rate_estimate_update
+from crowdplatform.labels.tasks import matching_constant_estimate
 from tests.tilegame.factories import (
     game_session,
     ground_truth,
@@ -16,11 +21,7 @@ from tests.tilegame.factories import (
     player,
     record,
 )
-from tilegame import selectors
-from tilegame.matching_rate import PAPER_CM
-from tilegame.models import GameSession, Label, Match, RateEstimate
-from tilegame.services import label_withdraw, rate_estimate_update
-from tilegame.tasks import matching_constant_estimate
+from tilegame.models import GameSession
 
 pytestmark = pytest.mark.django_db
 
@@ -104,7 +105,7 @@ def test_the_estimate_is_scheduled_on_beat():
 
     app.finalize()
     tasks = {entry["task"] for entry in app.conf.beat_schedule.values()}
-    assert "tilegame.tasks.matching_constant_estimate" in tasks
+    assert "labels.matching_constant_estimate" in tasks
 
 
 def test_the_beat_task_recovers_a_known_c_m_from_live_data(robot, group):
@@ -130,7 +131,7 @@ def test_the_beat_task_recovers_a_known_c_m_from_live_data(robot, group):
                     label=labels[i % 2],
                     attribute=soft,
                     player=sessions[i % 4].player,
-                    game_session=sessions[i % 4],
+                    session_ref=sessions[i % 4].pk,
                     dedupe_key=f"{w}-{i}",
                 )
             )

@@ -9,6 +9,8 @@ import pytest
 from django.core.exceptions import ValidationError
 from django.db import connection
 
+from crowdplatform.labels.models import Label, LabelAttributeCount, Match
+from crowdplatform.labels.services import match_record
 from tests.tilegame.factories import (
     game_session,
     ground_truth,
@@ -17,8 +19,6 @@ from tests.tilegame.factories import (
     player,
     record,
 )
-from tilegame.models import Label, LabelAttributeCount, Match
-from tilegame.services import match_record
 
 
 @pytest.fixture
@@ -87,7 +87,7 @@ def test_acceptance_is_exact_at_the_threshold(robot, group, min_matches, accept,
 
 @pytest.mark.django_db
 def test_an_accepted_label_counts_no_more_matches_and_becomes_ground_truth_for_games(robot, group):
-    from tilegame.selectors import ground_truth_for_game, open_requests_for_game
+    from crowdplatform.labels.selectors import ground_truth_for_game, open_requests_for_game
 
     label = label_request(robot[0], group, min_matches=2)
     record(label, "hard", game_session(group))
@@ -113,7 +113,7 @@ def test_matches_outside_the_hints_are_not_counted(robot, group):
 
 @pytest.mark.django_db
 def test_a_per_player_cap_can_be_configured(robot, group, settings):
-    settings.TILEGAME_MAX_MATCHES_PER_PLAYER = 2
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = 2
     label = label_request(robot[0], group)
     session = game_session(group)
     assert record(label, "soft", session).recorded
@@ -201,7 +201,7 @@ def test_concurrent_matches_for_one_label_are_counted_exactly(robot, group):
 def test_concurrent_acceptance_happens_once(robot, group, django_capture_on_commit_callbacks):
     if connection.vendor != "postgresql":
         pytest.skip("real concurrency needs PostgreSQL")
-    from tilegame.models import WebhookDelivery
+    from crowdplatform.webhooks.models import WebhookDelivery
 
     label = label_request(
         robot[0], group, min_matches=3, callback_url="http://127.0.0.1:9/never-called"
@@ -221,7 +221,7 @@ def test_concurrent_acceptance_happens_once(robot, group, django_capture_on_comm
 
     import unittest.mock
 
-    with unittest.mock.patch("tilegame.webhooks.delivery_enqueue"):
+    with unittest.mock.patch("crowdplatform.webhooks.services.delivery_enqueue"):
         threads = [threading.Thread(target=play, args=(s,)) for s in sessions]
         for t in threads:
             t.start()

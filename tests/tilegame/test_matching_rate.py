@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from tilegame.matching_rate import (
+from crowdplatform.labels.matching_rate import (
     PAPER_A_G,
     PAPER_CM,
     PAPER_CM_SD,

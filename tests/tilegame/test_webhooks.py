@@ -11,11 +11,16 @@ from unittest import mock
 
 import pytest
 import requests
+from django.conf import settings as django_settings
+from standardwebhooks.webhooks import Webhook
 
+from crowdplatform.core import http
+from crowdplatform.labels import events
+from crowdplatform.webhooks import services as webhooks
+from crowdplatform.webhooks import signing
+from crowdplatform.webhooks.models import WebhookDelivery
+from crowdplatform.webhooks.tasks import webhook_deliver
 from tests.tilegame.factories import game_session, label_request, platform_group, record
-from tilegame import webhooks
-from tilegame.models import WebhookDelivery
-from tilegame.tasks import WEBHOOK_MAX_RETRIES, webhook_deliver
 
 pytestmark = pytest.mark.django_db
 
@@ -91,12 +96,18 @@ def test_the_result_is_posted_signed_with_the_clients_secret(
     headers, body = receiver.requests[0]
     expected = hmac.new(client.webhook_secret.encode(), body, hashlib.sha256).hexdigest()
     assert headers["X-Crowdplatform-Signature"] == f"sha256={expected}"
-    assert webhooks.signature_verify(
+    assert signing.legacy_signature_verify(
         client.webhook_secret, body, headers["X-Crowdplatform-Signature"]
     )
-    assert not webhooks.signature_verify(
+    assert not signing.legacy_signature_verify(
         "another-secret", body, headers["X-Crowdplatform-Signature"]
     )
+    # Standard Webhooks: the library's own verifier accepts it under the client's secret
+    standard = {k.lower(): v for k, v in headers.items()}
+    assert Webhook(client.webhook_secret.encode()).verify(body, standard) == json.loads(body)
+    with pytest.raises(Exception, match="signature"):
+        Webhook(b"another-secret").verify(body, standard)
+    assert standard["webhook-id"] == headers["X-Crowdplatform-Delivery"]
     assert headers["X-Crowdplatform-Event"] == "label.accepted"
     assert headers["Content-Type"] == "application/json"
     payload = json.loads(body)
@@ -135,12 +146,14 @@ def test_network_errors_are_retried_with_backoff_then_the_delivery_fails(
         robot[0], group, min_matches=1, callback_url="https://robot.example.org/h"
     )
     with mock.patch(
-        "tilegame.webhooks._send", side_effect=requests.ConnectionError("refused")
+        "crowdplatform.core.http.post", side_effect=requests.ConnectionError("refused")
     ) as post:
         _accept(label, group, django_capture_on_commit_callbacks)
-    assert post.call_count == WEBHOOK_MAX_RETRIES + 1
+    assert post.call_count == django_settings.WEBHOOK_MAX_RETRIES + 1
     delivery = WebhookDelivery.objects.get()
-    assert delivery.status == "failed" and delivery.attempts == WEBHOOK_MAX_RETRIES + 1
+    assert (
+        delivery.status == "failed" and delivery.attempts == django_settings.WEBHOOK_MAX_RETRIES + 1
+    )
     assert "refused" in delivery.last_error
     assert webhook_deliver.retry_backoff is True and webhook_deliver.acks_late is True
 
@@ -162,7 +175,7 @@ def test_one_delivery_per_acceptance(robot, group, django_capture_on_commit_call
         # the task redelivered (acks_late), or the acceptance hook run again: no new POST
         webhook_deliver.delay(delivery.pk)
         with django_capture_on_commit_callbacks(execute=True):
-            assert webhooks.delivery_for_acceptance(label=label).pk == delivery.pk
+            assert events.delivery_for_acceptance(label=label).pk == delivery.pk
         assert len(receiver.requests) == 1
     assert WebhookDelivery.objects.count() == 1
 
@@ -188,7 +201,7 @@ def test_retry_sends_a_failed_delivery_again(robot, group, django_capture_on_com
 def test_private_hosts_are_refused_where_configured(
     robot, robot_api, group, settings, django_capture_on_commit_callbacks
 ):
-    settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = False
+    settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = False
     from tests.tilegame.factories import upload_file
 
     image_id = robot_api.post(
@@ -207,10 +220,10 @@ def test_private_hosts_are_refused_where_configured(
         )
         assert response.status_code == 400 and "callback_url" in response.json(), url
     # a label created while private hosts were allowed is checked again before sending
-    settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = True
+    settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = True
     label = label_request(robot[0], group, min_matches=1, callback_url="http://127.0.0.1:9/x")
-    settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = False
-    with mock.patch("tilegame.webhooks._send") as post:
+    settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = False
+    with mock.patch("crowdplatform.core.http.post") as post:
         _accept(label, group, django_capture_on_commit_callbacks)
     post.assert_not_called()
     delivery = WebhookDelivery.objects.get()
@@ -218,11 +231,26 @@ def test_private_hosts_are_refused_where_configured(
 
 
 def test_production_default_refuses_private_hosts(settings):
-    settings.PRODUCTION = True
-    with pytest.raises(webhooks.CallbackUrlRejected):
-        webhooks.callback_url_check("http://localhost/hook")
-    settings.PRODUCTION = False
-    webhooks.callback_url_check("http://localhost/hook")  # development: allowed
+    import os
+    import subprocess
+    import sys
+
+    env = {
+        **os.environ,
+        "DJANGO_ENV": "production",
+        "DJANGO_SECRET_KEY": "x" * 50,
+        "REDIS_URL": "redis://127.0.0.1:6379/15",
+        "DJANGO_ALLOWED_HOSTS": "example.org",
+    }
+    env.pop("WEBHOOK_ALLOW_PRIVATE_HOSTS", None)
+    code = "import crowdplatform.settings as s; print(s.WEBHOOK_ALLOW_PRIVATE_HOSTS)"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stderr
+    settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = False
+    with pytest.raises(events.CallbackUrlRejected):
+        events.callback_url_check("http://localhost/hook")
+    settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = True
+    events.callback_url_check("http://localhost/hook")  # development: allowed
 
 
 def test_a_name_that_rebinds_to_a_private_address_gets_nothing(
@@ -232,8 +260,8 @@ def test_a_name_that_rebinds_to_a_private_address_gets_nothing(
     loopback. The connected address is checked before anything is sent."""
     with Receiver([204]) as receiver:
         label = label_request(robot[0], group, min_matches=1, callback_url=receiver.url)
-        settings.TILEGAME_WEBHOOK_ALLOW_PRIVATE = False
-        with mock.patch("tilegame.webhooks.callback_url_check"):  # fooled by the first answer
+        settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = False
+        with mock.patch("crowdplatform.core.http.url_check"):  # fooled by the first answer
             _accept(label, group, django_capture_on_commit_callbacks)
     assert receiver.requests == []
     delivery = WebhookDelivery.objects.get()
@@ -255,7 +283,7 @@ def test_a_name_that_rebinds_to_a_private_address_gets_nothing(
 def test_the_connected_address_must_be_public(peer, public):
     sock = mock.Mock(getpeername=mock.Mock(return_value=peer))
     if public:
-        webhooks._peer_check(sock)
+        http._peer_check(sock)
     else:
-        with pytest.raises(webhooks.PrivatePeerRefused):
-            webhooks._peer_check(sock)
+        with pytest.raises(http.PrivatePeerRefused):
+            http._peer_check(sock)

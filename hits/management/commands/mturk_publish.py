@@ -29,7 +29,7 @@ class Command(BaseCommand):
         )
         parser.add_argument(
             "--base-url",
-            default=getattr(settings, "MTURK_BASE_URL", None) or os.environ.get("MTURK_BASE_URL"),
+            default=settings.MTURK_BASE_URL or os.environ.get("MTURK_BASE_URL"),
             help="public HTTPS address of this site, e.g. https://crowd.example.org",
         )
         parser.add_argument("--frame-height", type=int, default=0)

@@ -1,0 +1,155 @@
+"""API plumbing shared by every app: pagination, unknown-field refusal, the one exception
+handler (domain errors from ``crowdplatform.core.errors`` and Django's request errors as
+JSON 4xx, anything else a JSON 500 without a traceback)."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from django.conf import settings
+from django.core.exceptions import (
+    RequestDataTooBig,
+    SuspiciousOperation,
+    TooManyFieldsSent,
+    TooManyFilesSent,
+)
+from django.core.exceptions import ValidationError as DjangoValidationError
+from django.http import Http404, JsonResponse
+from django.urls import Resolver404, resolve
+from rest_framework import exceptions, serializers, status
+from rest_framework.pagination import PageNumberPagination
+from rest_framework.response import Response
+from rest_framework.views import exception_handler as drf_exception_handler
+
+from crowdplatform.core.errors import ApplicationError, http_status_of
+
+logger = logging.getLogger(__name__)
+
+
+class Pagination(PageNumberPagination):
+    """Page-number pagination: ``?page=N&page_size=M`` (at most 200)."""
+
+    page_size = 50
+    page_size_query_param = "page_size"
+    max_page_size = 200
+
+
+class RejectUnknownFields:
+    """Serializer mixin: a field the endpoint does not take is a 400 naming it.
+
+    Without it a typo (``min_match``, ``hint``) is dropped silently and the request runs
+    with the default. Put it first among the bases:
+    ``class XSerializer(RejectUnknownFields, serializers.Serializer)``.
+    """
+
+    def to_internal_value(self, data):
+        errors: dict = {}
+        if hasattr(data, "keys"):
+            known = list(self.fields)  # type: ignore[attr-defined]
+            message = f"Unknown field; this endpoint takes {', '.join(known)}."
+            errors = {name: [message] for name in sorted(set(data.keys()) - set(known))}
+        try:
+            value = super().to_internal_value(data)  # type: ignore[misc]
+        except serializers.ValidationError as exc:
+            if not errors or not isinstance(exc.detail, dict):
+                raise
+            raise serializers.ValidationError({**exc.detail, **errors}) from exc
+        if errors:
+            raise serializers.ValidationError(errors)
+        return value
+
+
+def _django_error_response(exc: Exception) -> JsonResponse | None:
+    """Django's own request errors as the client errors they are (DRF leaves them to us).
+
+    A body over ``DATA_UPLOAD_MAX_MEMORY_SIZE`` is a 413; too many form fields or files
+    and other suspicious input a 400; a Django ``ValidationError`` escaping a service a
+    400 naming the fields. Nothing was stored: the view had not got the data yet, or the
+    service's transaction rolled back.
+    """
+    if isinstance(exc, RequestDataTooBig):
+        limit = settings.DATA_UPLOAD_MAX_MEMORY_SIZE
+        return JsonResponse(
+            {"detail": f"The request body is too large (at most {limit} bytes)."},
+            status=status.HTTP_413_REQUEST_ENTITY_TOO_LARGE,
+        )
+    if isinstance(exc, TooManyFieldsSent):
+        limit = settings.DATA_UPLOAD_MAX_NUMBER_FIELDS
+        return JsonResponse(
+            {"detail": f"Too many form fields (at most {limit}); send a JSON body instead."},
+            status=status.HTTP_400_BAD_REQUEST,
+        )
+    if isinstance(exc, TooManyFilesSent):
+        limit = settings.DATA_UPLOAD_MAX_NUMBER_FILES
+        return JsonResponse(
+            {"detail": f"Too many files (at most {limit})."}, status=status.HTTP_400_BAD_REQUEST
+        )
+    if isinstance(exc, SuspiciousOperation):
+        logger.warning("Suspicious API request: %s", exc)
+        return JsonResponse({"detail": "Bad request."}, status=status.HTTP_400_BAD_REQUEST)
+    if isinstance(exc, DjangoValidationError):
+        body = (
+            exc.message_dict
+            if hasattr(exc, "error_dict")
+            else {"non_field_errors": list(exc.messages)}
+        )
+        return JsonResponse(body, status=status.HTTP_400_BAD_REQUEST)
+    return None
+
+
+NOT_AUTHENTICATED = (
+    "Authentication credentials were not provided: robot clients send "
+    "'Authorization: Token <token>'; people sign in at /accounts/login/."
+)
+
+
+def _explain(exc: Exception, context: dict[str, Any], response) -> None:
+    """Make DRF's generic messages say what to do (and name no model)."""
+    if isinstance(exc, Http404):
+        # get_object_or_404 says "No Label matches the given query.": the model's name
+        # is ours, not the client's; someone else's object and none at all look the same.
+        response.data = {"detail": "Not found."}
+    elif isinstance(exc, exceptions.NotAuthenticated):
+        response.data = {"detail": NOT_AUTHENTICATED}
+    elif isinstance(exc, exceptions.UnsupportedMediaType):
+        view = context.get("view")
+        parsers = getattr(view, "parser_classes", None) or []
+        accepted = ", ".join(dict.fromkeys(p.media_type for p in parsers))
+        if accepted:
+            response.data = {"detail": f"{exc.detail} This endpoint accepts {accepted}."}
+
+
+def exception_handler(exc: Exception, context: dict[str, Any]):
+    """DRF's handler, then Django's request errors as 4xx, then a JSON 500 (no traceback)
+    for anything else."""
+    if isinstance(exc, ApplicationError):
+        return Response(exc.body(), status=http_status_of(exc))
+    response = drf_exception_handler(exc, context)
+    if response is not None:
+        _explain(exc, context, response)
+    else:
+        response = _django_error_response(exc)
+    if response is None:
+        logger.exception("Unhandled error in API view", exc_info=exc)
+        return JsonResponse(
+            {"detail": "Internal server error."}, status=status.HTTP_500_INTERNAL_SERVER_ERROR
+        )
+    return response
+
+
+def api_not_found(request, *args: Any, **kwargs: Any) -> JsonResponse:
+    """The catch-all under /api/: an unknown URL is a JSON 404, never an HTML page.
+
+    A path that only lacks its trailing slash says so (every API path ends in one).
+    """
+    detail = "Not found."
+    path = request.path_info
+    if not path.endswith("/"):
+        try:
+            match = resolve(path + "/")
+        except Resolver404:
+            match = None
+        if match is not None and match.func is not api_not_found:
+            detail = f"Not found. Did you mean {request.path}/ (API paths end with a slash)?"
+    return JsonResponse({"detail": detail}, status=status.HTTP_404_NOT_FOUND)

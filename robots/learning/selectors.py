@@ -1,0 +1,196 @@
+"""Reads with rules for the robots app: the serving goal model and the candidate pool.
+
+The serving model is the newest ``ready`` :class:`GoalModelVersion`. Deserialising its
+parameters costs a few milliseconds per thousand demonstrations, so each process keeps the
+last few :class:`GoalModel` objects it built, keyed by the version's id *and* its
+``trained_at`` (ids are reused after a rollback on SQLite; the pair is not).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any, TypeVar
+
+import numpy as np
+
+from robots.imitation.goal_model import GoalModel
+from robots.imitation.synthetic import make_demonstrations
+from robots.learning.models import GoalModelVersion
+from robots.learning.training import TrainingSet, training_set_from_demonstrations
+
+T = TypeVar("T")
+
+#: Distinct goal models / candidate pools kept per process.
+CACHE_SIZE = 4
+#: Neutral satisfaction (normalised to [0, 1]) for a demonstration nobody has rated.
+NEUTRAL_SATISFACTION = 0.5
+
+
+class _LruCache:
+    """A tiny thread-safe LRU used for deserialised models and synthetic pools."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._items: OrderedDict[Hashable, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get_or_build(self, key: Hashable, build: Callable[[], T]) -> T:
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        value = build()  # outside the lock: building may take a while
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+        return value
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+
+_models = _LruCache(CACHE_SIZE)
+_pools = _LruCache(CACHE_SIZE)
+
+
+def clear_caches() -> None:
+    """Forget every cached goal model and synthetic pool of this process."""
+    _models.clear()
+    _pools.clear()
+
+
+def _cache_key(version: GoalModelVersion) -> tuple[int, str]:
+    return (version.pk, version.trained_at.isoformat() if version.trained_at else "")
+
+
+# ---------------------------------------------------------------- model versions
+def goal_model_versions():
+    """Every version, newest first, without the (large) parameters column."""
+    return GoalModelVersion.objects.defer("parameters").order_by("-version")
+
+
+def serving_version() -> GoalModelVersion | None:
+    """The newest ``ready`` version (parameters not loaded), or None before any training."""
+    return (
+        GoalModelVersion.objects.filter(status=GoalModelVersion.Status.READY)
+        .defer("parameters")
+        .order_by("-version")
+        .first()
+    )
+
+
+def serving_version_id() -> int | None:
+    version = serving_version()
+    return version.pk if version else None
+
+
+def goal_model_load(version: GoalModelVersion) -> GoalModel:
+    """The fitted GoalModel of a ready version, deserialised once per process."""
+
+    def build() -> GoalModel:
+        params = (
+            GoalModelVersion.objects.filter(pk=version.pk)
+            .values_list("parameters", flat=True)
+            .first()
+        )
+        if params is None:
+            raise ValueError(f"goal model v{version.version} has no stored parameters")
+        return GoalModel.from_dict(params)
+
+    return _models.get_or_build(_cache_key(version), build)
+
+
+def serving_goal_model() -> tuple[GoalModelVersion, GoalModel] | None:
+    """``(version, model)`` of the serving version, or None while nothing is trained."""
+    version = serving_version()
+    if version is None:
+        return None
+    return version, goal_model_load(version)
+
+
+# ------------------------------------------------------------------ the data
+def approved_demonstrations(*, campaign_ids: list[int] | None = None) -> list[Any]:
+    """Approved build answers as ``hits.datasets.Demonstration`` objects.
+
+    Empty while the HIT machinery (``hits.datasets``) is not installed.
+    """
+    try:
+        from hits import datasets
+    except ImportError:
+        return []
+    return list(datasets.demonstrations(campaign_ids=campaign_ids))
+
+
+def unknown_build_campaigns(campaign_ids: list[int]) -> list[int]:
+    """The ids among ``campaign_ids`` that are not build campaigns (all, before hits)."""
+    from django.apps import apps
+
+    try:
+        campaign = apps.get_model("hits", "Campaign")
+    except LookupError:
+        return sorted(set(campaign_ids))
+    known = set(
+        campaign.objects.filter(pk__in=campaign_ids, kind="build").values_list("pk", flat=True)
+    )
+    return sorted(set(campaign_ids) - known)
+
+
+def satisfaction_scores() -> dict[str, Any]:
+    """Crowd satisfaction of rated demonstrations (over every rate campaign), by key."""
+    try:
+        from hits import datasets
+    except ImportError:
+        return {}
+    return dict(datasets.satisfaction_scores(campaign_ids=None))
+
+
+def synthetic_training_set(*, n_per_class: int, random_state: int) -> TrainingSet:
+    """Synthetic demonstrations (robots.imitation.synthetic), keyed ``synthetic:<row>``."""
+    grids, classes, parts = make_demonstrations(n_per_class, random_state=random_state)
+    keys = tuple(f"synthetic:{i}" for i in range(grids.shape[0]))
+    return TrainingSet(keys=keys, grids=grids, classes=classes, parts=parts)
+
+
+def training_set_of(version: GoalModelVersion) -> TrainingSet:
+    """The demonstrations a version trains on (and its candidates come from)."""
+    if version.source == GoalModelVersion.Source.SYNTHETIC:
+        args = version.synthetic or {}
+        return synthetic_training_set(
+            n_per_class=int(args["n_per_class"]), random_state=int(args["random_state"])
+        )
+    return training_set_from_demonstrations(
+        approved_demonstrations(campaign_ids=version.campaign_ids)
+    )
+
+
+def candidate_pool(version: GoalModelVersion) -> TrainingSet:
+    """Demonstrations the candidates of a version are searched in.
+
+    Approved versions read the approved build answers of their campaigns afresh (newly
+    approved answers become candidates at once); synthetic versions regenerate their
+    deterministic training set, cached per process.
+    """
+    if version.source == GoalModelVersion.Source.SYNTHETIC:
+        return _pools.get_or_build(_cache_key(version), lambda: training_set_of(version))
+    return training_set_of(version)
+
+
+def satisfaction_of(keys: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised satisfaction in [0, 1] (higher = better liked) and rating counts per key.
+
+    A demonstration nobody rated gets :data:`NEUTRAL_SATISFACTION` and count 0.
+    """
+    scores = satisfaction_scores() if keys else {}
+    values = np.full(len(keys), NEUTRAL_SATISFACTION, dtype=np.float64)
+    counts = np.zeros(len(keys), dtype=np.int64)
+    for i, key in enumerate(keys):
+        sat = scores.get(key)
+        if sat is not None and getattr(sat, "count", 0) > 0:
+            values[i] = float(sat.normalised)
+            counts[i] = int(sat.count)
+    return values, counts

@@ -1,0 +1,324 @@
+"""Writes (and the inference the API serves) for goal-based imitation (seed 000, issue 6).
+
+Training a goal model:
+
+* :func:`goal_model_training_request` creates a version in status ``training`` and enqueues
+  :func:`robots.learning.tasks.goal_model_train_task` for it (the API and the admin use this);
+* :func:`goal_model_version_train` does the work for one version: read the demonstrations,
+  fit, evaluate on a quick 80/20 split, store. It stores with a conditional update
+  (``status == training``), so a redelivered task cannot overwrite a stored version;
+* :func:`goal_model_train` does both synchronously (management command, demo, tests) and
+  raises :class:`TrainingDataError` when the demonstrations cannot train a model.
+
+While a version trains, or after it failed, the newest ``ready`` version keeps serving.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from datetime import timedelta
+from typing import Any
+
+import numpy as np
+from celery.exceptions import SoftTimeLimitExceeded
+from django.conf import settings
+from django.db import DatabaseError, IntegrityError, transaction
+from django.db.models import Max
+from django.utils import timezone
+
+from robots.imitation._grids import COLOURS
+from robots.imitation.goal_model import parse_missing
+from robots.imitation.search import SCORES, difficulty, rank, visual_distance
+from robots.learning import selectors
+from robots.learning.models import GoalModelVersion
+from robots.learning.training import (
+    TrainingDataError,
+    check_training_set,
+    filter_class,
+    fit_and_evaluate,
+    named,
+)
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "DEFAULT_SYNTHETIC",
+    "NoDemonstrationsOfClass",
+    "NoServingModel",
+    "TrainingDataError",
+    "candidates_find",
+    "goal_infer",
+    "goal_model_train",
+    "goal_model_training_request",
+    "goal_model_version_fail",
+    "goal_model_version_train",
+]
+
+#: Arguments of robots.imitation.synthetic.make_demonstrations for synthetic versions.
+DEFAULT_SYNTHETIC = {"n_per_class": 40, "random_state": 0}
+
+
+class NoServingModel(Exception):
+    """No goal model has been trained yet (the API answers 409)."""
+
+
+class NoDemonstrationsOfClass(Exception):
+    """The serving version's demonstrations contain no model of the requested class."""
+
+
+def train_time_limit() -> int:
+    """Hard time limit (seconds) of one training task; ``IMITATION_TRAIN_TIME_LIMIT``."""
+    return int(settings.IMITATION_TRAIN_TIME_LIMIT)
+
+
+def _campaign_ids(campaign_ids: Iterable[int] | None) -> list[int] | None:
+    if campaign_ids is None:
+        return None
+    ids = sorted({int(i) for i in campaign_ids})
+    if not ids:
+        raise ValueError("campaign_ids must name at least one campaign (or be None for all)")
+    return ids
+
+
+def _version_create(**fields: Any) -> GoalModelVersion:
+    """Insert a version with the next number; the unique constraint settles races."""
+    for attempt in range(5):
+        try:
+            with transaction.atomic():
+                latest = GoalModelVersion.objects.aggregate(m=Max("version"))["m"] or 0
+                return GoalModelVersion.objects.create(version=latest + 1, **fields)
+        except IntegrityError:
+            if attempt == 4:
+                raise
+    raise AssertionError("unreachable")
+
+
+def _abandon_stale() -> None:
+    """Versions stuck in ``training`` far beyond the task's time limit are marked failed."""
+    cutoff = timezone.now() - timedelta(seconds=2 * train_time_limit())
+    GoalModelVersion.objects.filter(
+        status=GoalModelVersion.Status.TRAINING, created_at__lt=cutoff
+    ).update(
+        status=GoalModelVersion.Status.FAILED,
+        error="abandoned: training did not finish within twice the task's time limit",
+    )
+
+
+def goal_model_training_request(
+    *,
+    campaign_ids: Iterable[int] | None = None,
+    source: str = GoalModelVersion.Source.APPROVED,
+    synthetic: dict[str, int] | None = None,
+    requested_by: Any = None,
+) -> GoalModelVersion:
+    """Create a version in status ``training`` and enqueue its training after commit.
+
+    Idempotent-ish: while a version with the same source and campaigns is still training,
+    that version is returned instead of queueing a second identical run.
+    """
+    ids = _campaign_ids(campaign_ids)
+    if source == GoalModelVersion.Source.SYNTHETIC:
+        synthetic = {**DEFAULT_SYNTHETIC, **(synthetic or {})}
+        ids = None
+    else:
+        synthetic = None
+    _abandon_stale()
+    for pending in GoalModelVersion.objects.filter(
+        status=GoalModelVersion.Status.TRAINING, source=source
+    ).defer("parameters"):
+        if pending.campaign_ids == ids and pending.synthetic == synthetic:
+            return pending
+    version = _version_create(
+        source=source,
+        campaign_ids=ids,
+        synthetic=synthetic,
+        requested_by=requested_by if getattr(requested_by, "pk", None) else None,
+    )
+    from robots.learning.tasks import goal_model_train_task
+
+    hard = train_time_limit()
+    transaction.on_commit(
+        lambda: goal_model_train_task.apply_async(
+            kwargs={"version_id": version.pk}, time_limit=hard, soft_time_limit=max(1, hard - 30)
+        )
+    )
+    return version
+
+
+def goal_model_version_fail(*, version_id: int, error: str) -> None:
+    """Mark a version that is still training as failed, with the reason."""
+    GoalModelVersion.objects.filter(pk=version_id, status=GoalModelVersion.Status.TRAINING).update(
+        status=GoalModelVersion.Status.FAILED, error=error[:2000], trained_at=None
+    )
+
+
+def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
+    """Train and store one version; a version no longer ``training`` is left alone.
+
+    Too few demonstrations mark the version ``failed`` with the reason (returned, not
+    raised). Database errors and soft time limits propagate untouched (the task retries
+    or records the timeout); any other error marks the version failed and propagates.
+    """
+    version = GoalModelVersion.objects.defer("parameters").filter(pk=version_id).first()
+    if version is None or version.status != GoalModelVersion.Status.TRAINING:
+        return version
+    try:
+        data = selectors.training_set_of(version)
+        check_training_set(data)
+        model, metrics = fit_and_evaluate(data)
+        parameters = model.to_dict()
+    except TrainingDataError as exc:
+        goal_model_version_fail(version_id=version.pk, error=str(exc))
+    except (DatabaseError, SoftTimeLimitExceeded):
+        raise  # retried, or recorded as a timeout, by the task
+    except Exception as exc:
+        logger.exception("goal model v%s failed to train", version.version)
+        goal_model_version_fail(version_id=version.pk, error=f"{type(exc).__name__}: {exc}")
+        raise
+    else:
+        metrics["source"] = version.source
+        with transaction.atomic():
+            GoalModelVersion.objects.filter(
+                pk=version.pk, status=GoalModelVersion.Status.TRAINING
+            ).update(
+                status=GoalModelVersion.Status.READY,
+                parameters=parameters,
+                training_size=len(data),
+                metrics=metrics,
+                error="",
+                trained_at=timezone.now(),
+            )
+    # None if someone deleted the version meanwhile (the admin may)
+    return GoalModelVersion.objects.defer("parameters").filter(pk=version.pk).first()
+
+
+def goal_model_train(
+    *,
+    campaign_ids: Iterable[int] | None = None,
+    source: str = GoalModelVersion.Source.APPROVED,
+    synthetic: dict[str, int] | None = None,
+    requested_by: Any = None,
+) -> GoalModelVersion:
+    """Train a new version now, in this process, and return it (status ``ready``).
+
+    Raises
+    ------
+    TrainingDataError
+        Too few demonstrations (fewer than two classes); the failed version is kept with
+        the reason, and the previous ready version keeps serving.
+    """
+    ids = _campaign_ids(campaign_ids)
+    if source == GoalModelVersion.Source.SYNTHETIC:
+        synthetic, ids = {**DEFAULT_SYNTHETIC, **(synthetic or {})}, None
+    else:
+        synthetic = None
+    version = _version_create(
+        source=source,
+        campaign_ids=ids,
+        synthetic=synthetic,
+        requested_by=requested_by if getattr(requested_by, "pk", None) else None,
+    )
+    trained = goal_model_version_train(version_id=version.pk)
+    if trained is None:
+        raise TrainingDataError(f"goal model v{version.version} was deleted while training")
+    if trained.status == GoalModelVersion.Status.FAILED:
+        raise TrainingDataError(trained.error)
+    return trained
+
+
+# ------------------------------------------------------------------ inference
+def _serving() -> tuple[GoalModelVersion, Any]:
+    serving = selectors.serving_goal_model()
+    if serving is None:
+        raise NoServingModel(
+            "No goal model has been trained yet: POST /api/v1/imitation/train/ "
+            "(or run manage.py train_goal_model) first."
+        )
+    return serving
+
+
+def goal_infer(*, grid: Iterable[int], missing: Iterable[int | str] = ()) -> dict[str, Any]:
+    """Class and part-name marginals and the MPE of one grid under the serving model.
+
+    ``missing`` colours have their blocks ignored (missing-part prediction).
+    """
+    version, model = _serving()
+    x = np.asarray(list(grid), dtype=np.int64).reshape(1, 81)
+    mask = parse_missing(list(missing))
+    missing_names = [c for c, m in zip(COLOURS, mask, strict=True) if m]
+    proba = model.predict_proba(x, missing=missing_names)
+    explanation = model.mpe(x, missing=missing_names)[0]
+    return {
+        "model_version": version.version,
+        "class": named(proba["class"][0], model.classes_.tolist()),
+        "parts": {
+            colour: named(proba["parts"][k][0], model.part_names_[k].tolist())
+            for k, colour in enumerate(COLOURS)
+        },
+        "mpe": {
+            "class": explanation["class"],
+            "parts": dict(zip(COLOURS, explanation["parts"], strict=True)),
+            "probability": float(np.exp(explanation["log_prob"])),
+        },
+        "missing": missing_names,
+    }
+
+
+def candidates_find(*, grid: Iterable[int], class_name: str | None = None) -> dict[str, Any]:
+    """The scenario's three candidates for the user's model ``grid`` (seed 000, §IV-C).
+
+    Among the serving version's demonstrations of ``class_name`` (inferred as the most
+    probable class of ``grid`` when not given), the argmin of each score: ``d``
+    (difficulty), ``sd`` (difficulty and crowd satisfaction; unrated = neutral 0.5) and
+    ``vd`` (difficulty and visual distance to ``grid``).
+    """
+    version, model = _serving()
+    z = np.asarray(list(grid), dtype=np.int64).reshape(81)
+    inferred_probability = None
+    if not class_name:
+        proba = model.predict_proba(z[None, :])["class"][0]
+        best = int(np.argmax(proba))
+        class_name = str(model.classes_[best])
+        inferred_probability = float(proba[best])
+    pool = selectors.candidate_pool(version)
+    rows = filter_class(pool, class_name)
+    if rows.size == 0:
+        raise NoDemonstrationsOfClass(
+            f"No demonstrations of class {class_name!r} in goal model v{version.version}'s "
+            f"data; known classes: {', '.join(sorted(set(pool.classes.tolist()))) or 'none'}."
+        )
+    grids = pool.grids[rows]
+    keys = tuple(pool.keys[i] for i in rows)
+    satisfaction, rated = selectors.satisfaction_of(keys)
+    rankings = {
+        score: rank(grids, score, z=z, satisfaction=satisfaction, satisfaction_range=(0.0, 1.0))
+        for score in SCORES
+    }
+    d = difficulty(grids)
+    v = visual_distance(grids, z)
+    candidates = []
+    for score in SCORES:
+        i = int(rankings[score].order[0])
+        candidates.append(
+            {
+                "score": score,
+                "key": keys[i],
+                "grid": grids[i].tolist(),
+                "class_name": str(pool.classes[rows[i]]),
+                "part_names": dict(zip(COLOURS, pool.parts[rows[i]].tolist(), strict=True)),
+                "scores": {s: float(rankings[s].scores[i]) for s in SCORES},
+                "difficulty": float(d[i]),
+                "satisfaction": float(satisfaction[i]),
+                "ratings": int(rated[i]),
+                "visual_distance": int(v[i]),
+            }
+        )
+    return {
+        "model_version": version.version,
+        "class_name": class_name,
+        "class_inferred": inferred_probability is not None,
+        "class_probability": inferred_probability,
+        "pool_size": int(rows.size),
+        "candidates": candidates,
+    }
