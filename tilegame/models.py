@@ -58,8 +58,12 @@ class GameSession(models.Model):
     last_activity_at = models.DateTimeField(auto_now_add=True)
     start_level = models.PositiveIntegerField(default=1)
     tile_codes = models.JSONField(default=list, help_text="The engine's tile codes (-1 = unknown).")
-    attribute_ids = models.JSONField(default=list, help_text="Attribute id behind each engine code.")
-    state_json = models.TextField(blank=True, help_text="Canonical JSON of the last verified state.")
+    attribute_ids = models.JSONField(
+        default=list, help_text="Attribute id behind each engine code."
+    )
+    state_json = models.TextField(
+        blank=True, help_text="Canonical JSON of the last verified state."
+    )
     actions_verified = models.PositiveIntegerField(default=0)
     digest = models.CharField(max_length=64, blank=True)
     level = models.PositiveIntegerField(default=1)

@@ -178,8 +178,7 @@ def test_requests_cannot_be_deleted_only_withdrawn(requester_browser, robot, gro
     request_label = label_request(robot[0], group)
     truth = ground_truth(group, "soft")
     assert (
-        requester_browser.get(f"/admin/labels/label/{request_label.pk}/delete/").status_code
-        == 403
+        requester_browser.get(f"/admin/labels/label/{request_label.pk}/delete/").status_code == 403
     )
     page = requester_browser.get(f"/admin/labels/label/{truth.pk}/delete/")
     assert page.status_code == 200
