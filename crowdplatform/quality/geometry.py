@@ -269,9 +269,7 @@ def validate_polygon(
     n = len(p)
     if n < 3:
         raise PolygonError(index, None, f"needs at least 3 vertices, has {n}")
-    outside = np.flatnonzero(
-        (p[:, 0] < 0) | (p[:, 0] > width) | (p[:, 1] < 0) | (p[:, 1] > height)
-    )
+    outside = np.flatnonzero((p[:, 0] < 0) | (p[:, 0] > width) | (p[:, 1] < 0) | (p[:, 1] > height))
     if outside.size:
         j = int(outside[0])
         raise PolygonError(
@@ -833,4 +831,3 @@ def image_done(
             raise ValueError(f"k must be at least 1, got {k}")
         return sum(flags[-k:]) * 2 > k
     raise ValueError(f"rule must be 'one' or 'majority', got {rule!r}")
-

@@ -41,7 +41,8 @@ from typing import Literal, NamedTuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats
+from scipy import sparse, stats
+from scipy.sparse import csgraph
 
 __all__ = [
     "DEFAULT_SCALE",
@@ -241,14 +242,16 @@ def pairwise_wins(
     """
     items: list[H] = []
     index: dict[H, int] = {}
-    ids_list, grade_list, set_list = [], [], []
+    ids_list: list[int] = []
+    grade_list: list[float] = []
+    set_list: list[int] = []
     for s, answer in enumerate(_check_answers(answers, scale)):
-        for item, g in answer.items():
+        for item, grade in answer.items():
             if item not in index:
                 index[item] = len(items)
                 items.append(item)
             ids_list.append(index[item])
-            grade_list.append(g)
+            grade_list.append(grade)
             set_list.append(s)
     ids = np.asarray(ids_list, dtype=np.intp)
     g = np.asarray(grade_list, dtype=np.float64)
@@ -278,7 +281,7 @@ class BradleyTerry:
     ----------
     prior : float, default 0.5
         Virtual wins and losses of every item against a reference of strength 1.
-        Must be > 0 unless every item both won and lost a comparison.
+        0 is allowed only when every item beats every other through a chain of wins.
     max_iter : int, default 1000
     tol : float, default 1e-9
         Stop when no log-strength changes by more.
@@ -331,8 +334,16 @@ def _bt_mm(
     if prior < 0:
         raise ValueError(f"prior must be >= 0, got {prior}")
     wins = np.bincount(winner, weights=weight, minlength=n) + prior
-    if n and (wins <= 0).any():
-        raise ValueError("with prior=0 every item needs at least one win")
+    if prior == 0 and n > 1:
+        # Hunter (2004): the MLE exists iff every item beats every other through a chain
+        # of wins, i.e. the win graph is strongly connected.
+        graph = sparse.coo_matrix((weight, (winner, loser)), shape=(n, n)).tocsr()
+        parts, _ = csgraph.connected_components(graph, directed=True, connection="strong")
+        if parts > 1:
+            raise ValueError(
+                "with prior=0 every item must beat every other one through a chain of wins "
+                "(else some strength is infinite); use prior > 0"
+            )
     p = np.ones(n)
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007
@@ -437,5 +448,7 @@ def trivial_grading(answer: Mapping[Hashable, float] | Sequence[float]) -> str |
     """
     values = list(answer.values()) if isinstance(answer, Mapping) else list(answer)
     if len(values) >= 2 and len({float(v) for v in values}) == 1:
-        return f"every item got the same grade ({float(values[0]):g}); better ones must score higher"
+        return (
+            f"every item got the same grade ({float(values[0]):g}); better ones must score higher"
+        )
     return None

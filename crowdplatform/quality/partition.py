@@ -26,8 +26,16 @@ NP-hard; we use
    scores all crops against all clusters with one sparse product; only crops that can
    gain are then moved one by one (re-scored first, so ``D`` never rises).
 
+3. **merges**, alternating with local moves while they lower ``D``: two clusters with a
+   positive net vote between them merge (greedy additive edge contraction, Keuper et
+   al. 2015, in parallel rounds of mutual best pairs).
+
 Pivot alone lets one wrong link of a pivot misplace a crop; local moves repair that with
-all the crop's links. The best of ``n_init`` seeded runs is kept. Agglomerative
+all the crop's links. On 20-crop trays most pairs are never compared, so a pivot's
+direct neighbours are only a part of its object: pivot + local moves then leaves each
+object split into several clusters that no single-crop move can join (on 1,000 crops of
+10 planted objects it stopped at 1.5 times the planted clustering's disagreement; with the
+merges it ends below it). The best of ``n_init`` seeded runs is kept. Agglomerative
 clustering on signed affinities was the alternative: it needs a linkage and a stopping
 threshold, and averages over pairs nobody compared (which the sparse 20-crop HITs leave
 for most pairs), so its answer depends on choices the votes do not make.
@@ -124,7 +132,9 @@ def _check_partition(partition: Partition, where: int) -> list[list[Hashable]]:
     return bins
 
 
-def _encode(partitions: Sequence[Partition]) -> tuple[list[Hashable], list[tuple[IntArray, IntArray]]]:
+def _encode(
+    partitions: Sequence[Partition],
+) -> tuple[list[Hashable], list[tuple[IntArray, IntArray]]]:
     items: list[Hashable] = []
     index: dict[Hashable, int] = {}
     encoded: list[tuple[IntArray, IntArray]] = []

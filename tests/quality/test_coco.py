@@ -23,8 +23,12 @@ pytestmark = pytest.mark.filterwarnings(
     "ignore:__array__ implementation doesn't accept a copy keyword:DeprecationWarning"
 )
 
-mask_api = pytest.importorskip("pycocotools.mask", reason="pycocotools (test-only) is not installed")
-coco_api = pytest.importorskip("pycocotools.coco", reason="pycocotools (test-only) is not installed")
+mask_api = pytest.importorskip(
+    "pycocotools.mask", reason="pycocotools (test-only) is not installed"
+)
+coco_api = pytest.importorskip(
+    "pycocotools.coco", reason="pycocotools (test-only) is not installed"
+)
 
 
 def _masks(rng: np.random.Generator) -> list[np.ndarray]:

@@ -54,9 +54,7 @@ def _coverage(poly: list[tuple[float, float]], height: int, width: int, s: int =
     return cov
 
 
-def _star(
-    rng: np.random.Generator, cx: float, cy: float, radius: float, n: int = 24
-) -> np.ndarray:
+def _star(rng: np.random.Generator, cx: float, cy: float, radius: float, n: int = 24) -> np.ndarray:
     """A simple (star-shaped) polygon: vertices sorted by angle around (cx, cy)."""
     angles = np.sort(rng.uniform(0, 2 * math.pi, n))
     radii = radius * rng.uniform(0.6, 1.0, n)
