@@ -25,8 +25,8 @@ with the image.
 
 Consensus
 ---------
-:class:`OutlineConsensus` computes the IoU of every pair of outlines in one sparse
-product, orders workers by how many objects they outlined, and adds one worker at a time:
+:class:`OutlineConsensus` computes the IoU of every pair of outlines whose bounding boxes
+overlap (on the boxes' intersection only), orders workers by how many objects they outlined, and adds one worker at a time:
 the Hungarian assignment (:func:`scipy.optimize.linear_sum_assignment`) pairs the
 worker's outlines with the objects found so far, scoring a pair by the mean IoU of the
 outline with the object's members; pairs below ``min_iou`` are refused and the outline
@@ -359,10 +359,6 @@ class _Region:
         out[self.top : self.top + h, self.left : self.left + w] = self.crop
         return out
 
-    def flat_indices(self, width: int) -> IntArray:
-        rows, cols = np.nonzero(self.crop)
-        return ((rows + self.top) * width + cols + self.left).astype(np.intp)
-
 
 def _region_of_polygon(points: FloatArray, height: int, width: int, subsample: int) -> _Region:
     if not 1 <= subsample <= 15:
@@ -484,15 +480,6 @@ def iou(a: npt.ArrayLike, b: npt.ArrayLike) -> float:
     return float(np.count_nonzero(ma & mb) / union) if union else 0.0
 
 
-def _sparse_rows(regions: Sequence[_Region], width: int, n_pixels: int) -> sparse.csr_matrix:
-    indices = [r.flat_indices(width) for r in regions]
-    lengths = np.array([len(i) for i in indices], dtype=np.intp)
-    indptr = np.concatenate([[0], np.cumsum(lengths)])
-    cols = np.concatenate(indices) if indices else np.zeros(0, dtype=np.intp)
-    data = np.ones(len(cols), dtype=np.int32)
-    return sparse.csr_matrix((data, cols, indptr), shape=(len(regions), n_pixels))
-
-
 def _iou_from_sparse(a: sparse.csr_matrix, b: sparse.csr_matrix) -> FloatArray:
     inter = (a @ b.T).toarray().astype(np.float64)
     area_a = np.asarray(a.sum(axis=1), dtype=np.float64).reshape(-1, 1)
@@ -594,6 +581,28 @@ def _vote(regions: Sequence[_Region], weights: FloatArray, threshold: float) -> 
         votes[r.top - top : r.top - top + h, r.left - left : r.left - left + wd] += w * r.crop
     crop = votes > threshold * float(weights.sum())
     return _Region(top, left, crop)
+
+
+def _pairwise_iou(regions: Sequence[_Region]) -> FloatArray:
+    """IoU of every pair of regions; only pairs whose boxes overlap are intersected."""
+    n = len(regions)
+    sim = np.zeros((n, n))
+    if n == 0:
+        return sim
+    box = np.array(
+        [(r.top, r.left, r.top + r.crop.shape[0], r.left + r.crop.shape[1]) for r in regions]
+    ).reshape(n, 4)
+    overlap = (
+        (box[:, None, 0] < box[None, :, 2])
+        & (box[None, :, 0] < box[:, None, 2])
+        & (box[:, None, 1] < box[None, :, 3])
+        & (box[None, :, 1] < box[:, None, 3])
+    )
+    for i, j in zip(*np.nonzero(np.triu(overlap, k=1)), strict=True):
+        sim[i, j] = sim[j, i] = _region_iou(regions[int(i)], regions[int(j)])
+    areas = np.array([r.area for r in regions])
+    np.fill_diagonal(sim, (areas > 0).astype(np.float64))
+    return sim
 
 
 def _region_iou(a: _Region, b: _Region) -> float:
@@ -740,8 +749,7 @@ class OutlineConsensus:
         keys = [(w, i) for w, row in enumerate(regions) for i in range(len(row))]
         flat = [regions[w][i] for w, i in keys]
         index = {k: n for n, k in enumerate(keys)}
-        pixels = _sparse_rows(flat, width, height * width)
-        sim = _iou_from_sparse(pixels, pixels)
+        sim = _pairwise_iou(flat)
 
         # Workers with more outlines first: their objects seed the clusters.
         order = sorted(range(n_workers), key=lambda w: (-len(regions[w]), w))
