@@ -92,6 +92,11 @@ class PolygonError(ValueError):
         polygon as a whole is wrong (too few vertices, too small).
     message : str
         What is wrong, for the worker.
+
+    Notes
+    -----
+    The attributes count from 0; ``str(error)`` counts from 1 for people, e.g.
+    ``"polygon 2, vertex 3: ..."`` for ``polygon=1, vertex=2``.
     """
 
     def __init__(self, polygon: int, vertex: int | None, message: str) -> None:
@@ -529,8 +534,8 @@ class ConsensusObject:
     agreement : float
         Mean IoU of the members with the consensus mask (1.0 for a single member).
     name : str or None
-        The most common member name (case-folded, spaces collapsed; ties: the name
-        given first in worker order), if names were given.
+        The most common member name (case-folded, spaces collapsed; ties: the name of
+        the member that joined the object first), if names were given.
     top, left : int
         Position of ``crop`` in the image.
     crop : ndarray of bool, shape (h, w)

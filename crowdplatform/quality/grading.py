@@ -21,7 +21,7 @@ Aggregation
   t (default), or ``"wilson"``, Wilson's score interval on the grade rescaled to [0, 1]
   with the number of grades as ``n`` (narrower than t for few grades near the ends of the
   scale, never outside it). Both are clipped to the scale; a single grade gives the whole
-  scale.
+  scale, and equal grades give a zero-width t interval (the Wilson form keeps a width).
 * :class:`BradleyTerry`: within every graded set, a higher grade is a win over each
   lower one, a tie half a win each way. Strengths ``p_i`` maximise the Bradley–Terry
   likelihood ``P(i beats j) = p_i / (p_i + p_j)`` by Hunter's (2004) MM iteration,

@@ -64,6 +64,7 @@ __all__ = [
     "partition_ari",
     "signed_graph",
     "trivial_partition",
+    "worker_ari",
 ]
 
 IntArray = npt.NDArray[np.intp]
@@ -367,6 +368,36 @@ def partition_ari(partition: Partition, reference: Partition) -> float:
     r = {item: b for b, members in enumerate(_check_partition(reference, 1)) for item in members}
     shared = [item for item in a if item in r]
     return adjusted_rand_index([a[i] for i in shared], [r[i] for i in shared])
+
+
+def worker_ari(
+    partition_ari: npt.ArrayLike, workers: Sequence[Hashable], *, sizes: npt.ArrayLike | None = None
+) -> dict[Hashable, float]:
+    """Each worker's agreement with the clustering: the mean ARI of their answers.
+
+    Parameters
+    ----------
+    partition_ari : array-like, shape (n_partitions,)
+        ``PartitionConsensus.partition_ari_``.
+    workers : sequence, length n_partitions
+        Who gave each answer.
+    sizes : array-like, shape (n_partitions,), optional
+        Weights for the mean (e.g. crops per answer); default equal.
+
+    Returns
+    -------
+    dict worker -> float
+        In order of first appearance.
+    """
+    scores = np.asarray(partition_ari, dtype=np.float64).reshape(-1)
+    if len(workers) != scores.size:
+        raise ValueError(f"{scores.size} scores but {len(workers)} workers")
+    weights = np.ones(scores.size) if sizes is None else np.asarray(sizes, dtype=np.float64)
+    order: dict[Hashable, int] = {}
+    codes = np.array([order.setdefault(w, len(order)) for w in workers], dtype=np.intp)
+    total = np.bincount(codes, weights=weights * scores, minlength=len(order))
+    count = np.bincount(codes, weights=weights, minlength=len(order))
+    return {w: float(total[i] / count[i]) if count[i] else 0.0 for w, i in order.items()}
 
 
 def trivial_partition(partition: Partition, gold: Partition) -> str | None:

@@ -15,6 +15,7 @@ from crowdplatform.quality.partition import (
     partition_ari,
     signed_graph,
     trivial_partition,
+    worker_ari,
 )
 
 
@@ -141,6 +142,20 @@ def test_planted_clusters_are_recovered_and_small_ones_dropped(seed: int) -> Non
     # Every answer is scored; spammers score far below careful workers.
     assert model.partition_ari_.shape == (len(answers),)
     assert model.partition_ari_[is_spam].mean() < 0.5 < model.partition_ari_[~is_spam].mean()
+
+
+def test_worker_ari_averages_each_workers_answers() -> None:
+    names, truth, answers, is_spam = _planted(0)
+    model = PartitionConsensus(random_state=0).fit(answers)
+    workers = ["spammer" if s else f"w{i % 3}" for i, s in enumerate(is_spam)]
+    scores = worker_ari(model.partition_ari_, workers)
+    assert set(scores) == set(workers)
+    assert scores["spammer"] == pytest.approx(model.partition_ari_[is_spam].mean())
+    assert scores["spammer"] < min(v for k, v in scores.items() if k != "spammer")
+    weighted = worker_ari([1.0, 0.0], ["a", "a"], sizes=[3, 1])
+    assert weighted == {"a": 0.75}
+    with pytest.raises(ValueError):
+        worker_ari([1.0], ["a", "b"])
 
 
 def test_min_size_is_configurable() -> None:
