@@ -23,11 +23,14 @@ pytestmark = pytest.mark.filterwarnings(
     "ignore:__array__ implementation doesn't accept a copy keyword:DeprecationWarning"
 )
 
-mask_api = pytest.importorskip(
-    "pycocotools.mask", reason="pycocotools (test-only) is not installed"
-)
-coco_api = pytest.importorskip(
-    "pycocotools.coco", reason="pycocotools (test-only) is not installed"
+try:  # test-only dependency: the comparisons with it skip without it, the rest still runs
+    from pycocotools import coco as coco_api
+    from pycocotools import mask as mask_api
+except ImportError:  # pragma: no cover - depends on the environment
+    coco_api = mask_api = None
+
+needs_pycocotools = pytest.mark.skipif(
+    mask_api is None, reason="pycocotools (test-only dependency) is not installed"
 )
 
 
@@ -56,6 +59,7 @@ def test_uncompressed_rle_by_hand() -> None:
     assert bbox(np.zeros((3, 3), dtype=bool)) == [0.0, 0.0, 0.0, 0.0]
 
 
+@needs_pycocotools
 def test_rle_equals_pycocotools_encode_and_round_trips() -> None:
     for mask in _masks(np.random.default_rng(0)):
         theirs = mask_api.encode(np.asfortranarray(mask.astype(np.uint8)))
@@ -71,6 +75,7 @@ def test_rle_equals_pycocotools_encode_and_round_trips() -> None:
         assert np.array_equal(decode(theirs), mask)
 
 
+@needs_pycocotools
 def test_uncompressed_counts_agree_with_pycocotools_frpyobjects() -> None:
     mask = _masks(np.random.default_rng(1))[-1]
     raw = encode_uncompressed(mask)
@@ -118,6 +123,7 @@ def _consensus_document() -> tuple[dict, list[np.ndarray]]:
     return builder.to_dict(), masks
 
 
+@needs_pycocotools
 def test_instances_document_loads_in_pycocotools_and_round_trips(tmp_path) -> None:
     document, masks = _consensus_document()
     path = tmp_path / "instances.json"
