@@ -831,6 +831,46 @@ class SimulatedCrowd:
         return label if self._robot.now >= due else None
 
 
+class LabelClient(Protocol):
+    """The part of :class:`robots.client.Client` the callbacks use."""
+
+    def request_label(self, **fields: Any) -> dict[str, Any]: ...
+
+    def label(self, label_id: int) -> dict[str, Any]: ...
+
+
+def platform_callbacks(
+    client: LabelClient, attribute_group: str | int, **request_options: Any
+) -> tuple[Ask, Poll]:
+    """``ask``/``poll`` that go to the platform over HTTP through the SDK client.
+
+    ``ask`` uploads the render with the box as a label request of ``attribute_group``
+    (e.g. ``"bottle kind"`` with attributes glass/plastic/can, or ``"stiffness"``);
+    ``request_options`` are passed on (``hints``, ``min_matches``, ``accept_confidence``,
+    ``callback_url``). ``poll`` returns the accepted attribute's name, or ``None`` while
+    the request is open (or after it was withdrawn: the robot then guesses after its
+    ``max_wait``).
+    """
+    import io
+
+    def ask(image_png: bytes, box: Box) -> Hashable:
+        upload = io.BytesIO(image_png)
+        upload.name = "robot-view.png"
+        created = client.request_label(
+            attribute_group=attribute_group, bbox=list(box), image=upload, **request_options
+        )
+        return int(created["id"])
+
+    def poll(ticket: Hashable) -> str | None:
+        assert isinstance(ticket, int)
+        label = client.label(ticket)
+        if label.get("status") == "accepted" and label.get("attribute"):
+            return str(label["attribute"])
+        return None
+
+    return ask, poll
+
+
 def compare_with_and_without_people(
     n_bottles: int = 12,
     *,

@@ -18,7 +18,8 @@ renders the object from its wrist camera, finds the box with OpenCV edges and co
 (:func:`robots.sim.vision.object_box`, as in the paper) and asks through the same
 ``ask(image_png, box) -> ticket`` / ``poll(ticket) -> label | None`` pair as the bottle
 sorter, then grips with the force for the answer. :func:`grip_report` counts crushes,
-slips and lifts by label source (ground truth, the crowd's label, a guess).
+slips and lifts by label source (ground truth, the crowd's label, a guess). Against the
+platform, ``robots.sim.bottles.platform_callbacks(client, "stiffness")`` gives the pair.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from robots.sim.bottles import (  # noqa: E402
     Viewing,
     compare_with_and_without_people,
     make_bottle_scene,
+    platform_callbacks,
     viewing_conditions,
 )
 from robots.sim.vision import decode_png, renderer_unavailable_reason  # noqa: E402
@@ -218,3 +219,37 @@ def test_simulated_crowd_needs_an_asking_robot():
     crowd = SimulatedCrowd()
     with pytest.raises(RuntimeError):
         crowd.ask(b"", (0, 0, 1, 1))
+
+
+class FakeClient:
+    """Records what the SDK would send; accepts each request on the second look."""
+
+    def __init__(self):
+        self.sent, self.looks = [], {}
+
+    def request_label(self, **fields):
+        fields["image"] = fields["image"].read()
+        self.sent.append(fields)
+        return {"id": len(self.sent), "status": "request"}
+
+    def label(self, label_id):
+        self.looks[label_id] = self.looks.get(label_id, 0) + 1
+        if self.looks[label_id] < 2:
+            return {"id": label_id, "status": "request", "attribute": None}
+        return {"id": label_id, "status": "accepted", "attribute": "can"}
+
+
+def test_platform_callbacks_post_the_png_and_box_and_read_the_accepted_attribute():
+    client = FakeClient()
+    ask, poll = platform_callbacks(client, "bottle kind", min_matches=3)
+    ticket = ask(b"\x89PNG...", (1, 2, 30, 40))
+    assert client.sent == [
+        {
+            "attribute_group": "bottle kind",
+            "bbox": [1, 2, 30, 40],
+            "image": b"\x89PNG...",
+            "min_matches": 3,
+        }
+    ]
+    assert poll(ticket) is None
+    assert poll(ticket) == "can"
