@@ -185,128 +185,191 @@ def _neighbours(i: int) -> tuple[int, ...]:
 
 
 NEIGHBOURS: Final = tuple(_neighbours(i) for i in range(CELLS))
+# Hot-path tables: adjacency as sets, every unordered neighbour pair (a < b) of each middle
+# cell in valid_chains order, the [col, row] of a cell index and the 8 columns as slices.
+_ADJACENT: Final = tuple(frozenset(nb) for nb in NEIGHBOURS)
+_PAIRS: Final = tuple(
+    tuple((nb[x], nb[y]) for x in range(len(nb)) for y in range(x + 1, len(nb)))
+    for nb in NEIGHBOURS
+)
+_XY: Final = tuple((i % COLS, i // COLS) for i in range(CELLS))
+_COLUMN: Final = tuple(slice(c, CELLS, COLS) for c in range(COLS))
+_STEP: Final = 0x6D2B79F5  # Mulberry32's increment (the generator is inlined below)
 
 
-def _draw_tile(state: GameState, known: list[int], unknown_on_board: int) -> int:
+class _Tiles:
+    """What the hot paths need of one tile set, computed once per replay.
+
+    ``known``: known tile indices ascending; ``unknown``: 1 for an unknown tile index, 0 for
+    a known one, plus a trailing 0 so that ``unknown[EMPTY]`` is 0.
+    """
+
+    __slots__ = ("codes", "known", "n_known", "n_tiles", "unknown", "unknown_ids")
+
+    def __init__(self, codes: list[int]) -> None:
+        self.codes = list(codes)
+        self.known = [i for i, code in enumerate(codes) if code != UNKNOWN]
+        self.n_known = len(self.known)
+        self.n_tiles = len(codes)
+        self.unknown = [1 if code == UNKNOWN else 0 for code in codes] + [0]
+        self.unknown_ids = [i for i, code in enumerate(codes) if code == UNKNOWN]
+
+    def unknown_on(self, board: list[int]) -> int:
+        """How many cells of ``board`` hold an unknown tile."""
+        if len(self.unknown_ids) <= 8:
+            return sum([board.count(t) for t in self.unknown_ids])
+        return sum(map(self.unknown.__getitem__, board))
+
+
+_TABLES: dict[tuple[int, ...], _Tiles] = {}
+
+
+def _tables(tiles: list[int]) -> _Tiles:
+    key = tuple(tiles)
+    tab = _TABLES.get(key)
+    if tab is None:
+        if len(_TABLES) >= 512:
+            _TABLES.clear()
+        tab = _TABLES[key] = _Tiles(list(key))
+    return tab
+
+
+def _draws(state: GameState, tab: _Tiles, count: int, unknown_on_board: int) -> list[int]:
+    """``count`` tiles drawn one after the other (the generator is Mulberry32, inlined; see
+    ``mulberry32``). ``unknown_on_board < 0``: not counted yet, count ``state.board`` (its
+    unknown tiles, EMPTY cells aside) when an unknown tile is first drawn."""
+    s, known, nk = state.rng, tab.known, tab.n_known
+    out = []
     if state.level <= TRAINING_LEVELS:
-        return known[state.below(len(known))]
-    t = state.below(len(state.tiles))
-    if state.tiles[t] == UNKNOWN and unknown_on_board >= UNKNOWN_CAP:
-        t = known[state.below(len(known))]
-    return t
+        for _ in range(count):
+            s = (s + _STEP) & MASK32
+            t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
+            t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+            out.append(known[((t ^ (t >> 14)) * nk) >> 32])
+    else:
+        nt, unknown = tab.n_tiles, tab.unknown
+        for _ in range(count):
+            s = (s + _STEP) & MASK32
+            t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
+            t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+            x = ((t ^ (t >> 14)) * nt) >> 32
+            if unknown[x]:
+                if unknown_on_board < 0:
+                    unknown_on_board = tab.unknown_on(state.board)
+                if unknown_on_board >= UNKNOWN_CAP:
+                    s = (s + _STEP) & MASK32
+                    t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
+                    t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+                    x = known[((t ^ (t >> 14)) * nk) >> 32]
+                else:
+                    unknown_on_board += 1
+            out.append(x)
+    state.rng = s
+    return out
 
 
-def _known(tiles: list[int]) -> list[int]:
-    return [i for i, code in enumerate(tiles) if code != UNKNOWN]
+def _fill(state: GameState, tab: _Tiles) -> None:
+    state.board[:] = _draws(state, tab, CELLS, 0)
 
 
-def _fill(state: GameState) -> None:
-    known = _known(state.tiles)
+def _gravity_refill(state: GameState, tab: _Tiles, columns: int, holes: int) -> None:
+    """Let the tiles fall in the columns flagged in the bit mask ``columns`` (the only ones
+    holding the ``holes`` EMPTY cells) and refill them column by column, each top to bottom."""
     board = state.board
-    unknown = 0
-    for i in range(CELLS):
-        t = _draw_tile(state, known, unknown)
-        board[i] = t
-        if state.tiles[t] == UNKNOWN:
-            unknown += 1
-
-
-def _gravity_refill(state: GameState) -> None:
-    board, tiles = state.board, state.tiles
+    # The refill's draws, in order, before anything moves (gravity changes no count).
+    new = _draws(state, tab, holes, -1)
+    k = 0
     for c in range(COLS):
-        kept = [board[r * COLS + c] for r in range(ROWS) if board[r * COLS + c] != EMPTY]
-        gap = ROWS - len(kept)
-        for r in range(ROWS):
-            board[r * COLS + c] = EMPTY if r < gap else kept[r - gap]
-    unknown = sum(1 for t in board if t != EMPTY and tiles[t] == UNKNOWN)
-    known = _known(tiles)
-    for c in range(COLS):
-        for r in range(ROWS):
-            i = r * COLS + c
-            if board[i] != EMPTY:
-                break
-            t = _draw_tile(state, known, unknown)
-            board[i] = t
-            if tiles[t] == UNKNOWN:
-                unknown += 1
+        if columns >> c & 1:
+            col = _COLUMN[c]
+            kept = [t for t in board[col] if t != EMPTY]
+            gap = ROWS - len(kept)
+            board[col] = new[k : k + gap] + kept
+            k += gap
 
 
 def _shuffle(state: GameState) -> None:
-    board = state.board
+    board, s = state.board, state.rng
     for i in range(CELLS - 1, 0, -1):
-        j = state.below(i + 1)
+        s = (s + _STEP) & MASK32
+        t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
+        t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+        j = ((t ^ (t >> 14)) * (i + 1)) >> 32
         board[i], board[j] = board[j], board[i]
+    state.rng = s
 
 
-def _codes(state: GameState) -> list[int]:
-    tiles = state.tiles
-    return [tiles[t] for t in state.board]
+def _playable(board: list[int], codes: list[int]) -> bool:
+    """``has_valid_chain`` on a board and its tile codes (cells looked up as needed)."""
+    for m in range(CELLS):
+        cm = codes[board[m]]
+        if cm != UNKNOWN:
+            same = unknown = 0
+            for n in NEIGHBOURS[m]:
+                c = codes[board[n]]
+                if c == cm:
+                    if same or unknown:
+                        return True
+                    same = 1
+                elif c == UNKNOWN:
+                    if same:
+                        return True
+                    unknown = 1
+        else:
+            seen: list[int] = []
+            for n in NEIGHBOURS[m]:
+                c = codes[board[n]]
+                if c != UNKNOWN:
+                    if c in seen:
+                        return True
+                    seen.append(c)
+    return False
 
 
 def has_valid_chain(state: GameState) -> bool:
     """Whether some chain on the board would clear."""
-    codes = _codes(state)
-    for m in range(CELLS):
-        cm = codes[m]
-        if cm != UNKNOWN:
-            same = unknown = 0
-            for n in NEIGHBOURS[m]:
-                c = codes[n]
-                if c == cm:
-                    same += 1
-                elif c == UNKNOWN:
-                    unknown += 1
-            if same >= 2 or (same and unknown):
-                return True
-        else:
-            seen = set()
-            for n in NEIGHBOURS[m]:
-                c = codes[n]
-                if c != UNKNOWN:
-                    if c in seen:
-                        return True
-                    seen.add(c)
-    return False
-
-
-def _triple_clears(a: int, m: int, b: int) -> bool:
-    trio = (a, m, b)
-    known = {c for c in trio if c != UNKNOWN}
-    return len(known) == 1 and trio.count(UNKNOWN) <= 1
+    return _playable(state.board, state.tiles)
 
 
 def valid_chains(state: GameState, limit: int = 0) -> list[list[list[int]]]:
     """Every clearing 3-cell chain ``[a, m, b]`` (a < b as cell indices), ordered by m, a, b;
     at most ``limit`` of them when ``limit > 0``."""
-    codes = _codes(state)
+    tiles = state.tiles
+    codes = [tiles[t] for t in state.board]
     out: list[list[list[int]]] = []
     for m in range(CELLS):
-        nb = NEIGHBOURS[m]
-        for x in range(len(nb)):
-            for y in range(x + 1, len(nb)):
-                a, b = nb[x], nb[y]
-                if _triple_clears(codes[a], codes[m], codes[b]):
-                    out.append([[i % COLS, i // COLS] for i in (a, m, b)])
-                    if limit and len(out) >= limit:
-                        return out
+        cm = codes[m]
+        for a, b in _PAIRS[m]:
+            ca, cb = codes[a], codes[b]
+            # one attribute among the known, at most one unknown (so at least two known)
+            if cm == UNKNOWN:
+                ok = ca == cb != UNKNOWN
+            elif ca == UNKNOWN:
+                ok = cb == cm
+            else:
+                ok = ca == cm and cb in (cm, UNKNOWN)
+            if ok:
+                out.append([list(_XY[a]), list(_XY[m]), list(_XY[b])])
+                if limit and len(out) >= limit:
+                    return out
     return out
 
 
-def _ensure_playable(state: GameState, events: list[str]) -> None:
-    if has_valid_chain(state):
+def _ensure_playable(state: GameState, tab: _Tiles, events: list[str]) -> None:
+    if _playable(state.board, tab.codes):
         return
     for _ in range(MAX_AUTO_SHUFFLES):
         _shuffle(state)
         state.reshuffles += 1
         events.append("reshuffled")
-        if has_valid_chain(state):
+        if _playable(state.board, tab.codes):
             return
     for _ in range(MAX_REGENERATIONS):
-        _fill(state)
+        _fill(state, tab)
         events.append("regenerated")
-        if has_valid_chain(state):
+        if _playable(state.board, tab.codes):
             return
-    t = _known(state.tiles)[0]
+    t = tab.known[0]
     for c in range(3):
         state.board[(ROWS - 1) * COLS + c] = t
     events.append("repaired")
@@ -330,29 +393,11 @@ def new_game(seed: int, tiles: list[int], level: int = 1) -> GameState:
         raise ReplayError("bad_level", f"an integer 1..{MAX_LEVEL}")
     codes = check_tiles(tiles)
     state = GameState(s, s, codes, [EMPTY] * CELLS, lv, PLAYING, 0, 0, 0, {}, 0, 0, 0)
+    tab = _tables(codes)
     _start_level(state, lv)
-    _fill(state)
-    _ensure_playable(state, [])
+    _fill(state, tab)
+    _ensure_playable(state, tab, [])
     return state
-
-
-def _result(kind: str, **kw: Any) -> ActionResult:
-    r: ActionResult = {
-        "ok": kind != "error",
-        "kind": kind,
-        "reason": None,
-        "cells": [],
-        "points": 0,
-        "match": None,
-        "events": [],
-    }
-    r.update(kw)  # type: ignore[typeddict-item]
-    return r
-
-
-def _check_keys(action: dict[Any, Any], keys: set[str]) -> None:
-    if set(action) != keys:
-        raise ReplayError("bad_action", f"keys must be {sorted(keys)}")
 
 
 def _check_phase(state: GameState, kind: str) -> None:
@@ -365,80 +410,111 @@ def _check_phase(state: GameState, kind: str) -> None:
         raise ReplayError("level_cleared", "the level is cleared: start the next one")
 
 
-def _chain_cells(cells: list[Any]) -> list[int]:
+def _bad_keys(keys: tuple[str, ...]) -> ReplayError:
+    return ReplayError("bad_action", f"keys must be {sorted(keys)}")
+
+
+def _cell_index(cell: Any, k: int) -> int:
+    """The index of chain cell ``k``, ``[col, row]`` (the general path of ``_chain_cells``)."""
+    if not isinstance(cell, list | tuple) or len(cell) != 2:
+        raise ReplayError("bad_action", f"cell {k} is not [col, row]")
+    c, r = as_int(cell[0]), as_int(cell[1])
+    if c is None or r is None:
+        raise ReplayError("bad_action", f"cell {k} is not [col, row]")
+    if not (0 <= c < COLS and 0 <= r < ROWS):
+        raise ReplayError("out_of_bounds", f"cell {k} is outside the board")
+    return r * COLS + c
+
+
+def _chain_cells(cells: list[Any] | tuple[Any, ...]) -> list[int]:
     if len(cells) < 3:
         raise ReplayError("too_short", "a chain has at least 3 cells")
     if len(cells) > CELLS:
         raise ReplayError("too_long", f"a chain has at most {CELLS} cells")
     out: list[int] = []
-    seen: set[int] = set()
+    prev = -1
     for k, cell in enumerate(cells):
-        if not isinstance(cell, list | tuple) or len(cell) != 2:
-            raise ReplayError("bad_action", f"cell {k} is not [col, row]")
-        c, r = as_int(cell[0]), as_int(cell[1])
-        if c is None or r is None:
-            raise ReplayError("bad_action", f"cell {k} is not [col, row]")
-        if not (0 <= c < COLS and 0 <= r < ROWS):
-            raise ReplayError("out_of_bounds", f"cell {k} is outside the board")
-        i = r * COLS + c
-        if i in seen:
+        # plain [int, int] inside the board: the common case, checked inline
+        if type(cell) is list and len(cell) == 2:
+            c, r = cell
+            if type(c) is int and type(r) is int and 0 <= c < COLS and 0 <= r < ROWS:
+                i = r * COLS + c
+            else:
+                i = _cell_index(cell, k)
+        else:
+            i = _cell_index(cell, k)
+        if i in out:
             raise ReplayError("repeated_cell", f"cell {k} repeats")
-        if out:
-            p = out[-1]
-            if max(abs(p % COLS - c), abs(p // COLS - r)) != 1:
-                raise ReplayError("not_adjacent", f"cell {k} is not next to cell {k - 1}")
-        seen.add(i)
+        if prev >= 0 and i not in _ADJACENT[prev]:
+            raise ReplayError("not_adjacent", f"cell {k} is not next to cell {k - 1}")
         out.append(i)
+        prev = i
     return out
 
 
-def _apply_chain(state: GameState, cells: list[int]) -> ActionResult:
-    tiles, board = state.tiles, state.board
+def _lose_a_life(state: GameState, reason: str) -> ActionResult:
+    state.errors += 1
+    events = []
+    if state.errors > level_row(state.level)[1]:
+        state.phase = OVER
+        events.append("level_lost")
+    return {
+        "ok": False,
+        "kind": "error",
+        "reason": reason,
+        "cells": [],
+        "points": 0,
+        "match": None,
+        "events": events,
+    }
+
+
+def _apply_chain(state: GameState, tab: _Tiles, cells: list[int]) -> ActionResult:
+    board = state.board
+    tiles = tab.codes
     codes = [tiles[board[i]] for i in cells]
-    unknown = [k for k, code in enumerate(codes) if code == UNKNOWN]
-    attrs = {code for code in codes if code != UNKNOWN}
-    reason = None
-    if not attrs:
-        reason = "no_known"
-    elif len(unknown) > 1:
-        reason = "too_many_unknown"
-    elif len(attrs) > 1:
-        reason = "mixed_attributes"
+    n_unknown = codes.count(UNKNOWN)
+    attrs = set(codes)
+    attrs.discard(UNKNOWN)
     state.moves += 1
-    if reason is not None:
-        state.errors += 1
-        events = []
-        if state.errors > level_row(state.level)[1]:
-            state.phase = OVER
-            events.append("level_lost")
-        return _result("error", reason=reason, events=events)
+    if not attrs:
+        return _lose_a_life(state, "no_known")
+    if n_unknown > 1:
+        return _lose_a_life(state, "too_many_unknown")
+    if len(attrs) > 1:
+        return _lose_a_life(state, "mixed_attributes")
     match: Match | None = None
-    if unknown:
-        i = cells[unknown[0]]
-        match = {"tile": board[i], "attribute": attrs.pop(), "cell": [i % COLS, i // COLS]}
+    if n_unknown:
+        i = cells[codes.index(UNKNOWN)]
+        match = {"tile": board[i], "attribute": attrs.pop(), "cell": list(_XY[i])}
         state.matches += 1
-    points = chain_points(len(cells), match is not None)
+    n = len(cells)
+    points = 10 * n + 5 * (n - 3) ** 2 + (MATCH_BONUS if n_unknown else 0)  # chain_points
     state.score += points
     state.total += points
+    columns = 0
     for i in cells:
         board[i] = EMPTY
-    _gravity_refill(state)
+        columns |= 1 << (i % COLS)
+    _gravity_refill(state, tab, columns, n)
     events = []
     if state.score >= level_row(state.level)[0]:
         state.phase = CLEARED
         events.append("level_cleared")
     else:
-        _ensure_playable(state, events)
-    return _result(
-        "clear",
-        cells=[[i % COLS, i // COLS] for i in cells],
-        points=points,
-        match=match,
-        events=events,
-    )
+        _ensure_playable(state, tab, events)
+    return {
+        "ok": True,
+        "kind": "clear",
+        "reason": None,
+        "cells": [list(_XY[i]) for i in cells],
+        "points": points,
+        "match": match,
+        "events": events,
+    }
 
 
-def _apply_booster(state: GameState, action: dict[Any, Any]) -> ActionResult:
+def _apply_booster(state: GameState, tab: _Tiles, action: dict[Any, Any]) -> ActionResult:
     name = action["name"]
     unlock, uses, cost = BOOSTERS[name]
     tile = -1
@@ -464,46 +540,77 @@ def _apply_booster(state: GameState, action: dict[Any, Any]) -> ActionResult:
     if name == "shuffle":
         _shuffle(state)
     elif name == "reload":
-        _fill(state)
+        _fill(state, tab)
     else:
+        board = state.board
+        columns = 0
         for i in range(CELLS):
-            if state.board[i] == tile:
-                state.board[i] = EMPTY
-                cleared.append([i % COLS, i // COLS])
-        _gravity_refill(state)
+            if board[i] == tile:
+                board[i] = EMPTY
+                cleared.append(list(_XY[i]))
+                columns |= 1 << (i % COLS)
+        _gravity_refill(state, tab, columns, len(cleared))
     events: list[str] = []
-    _ensure_playable(state, events)
-    return _result("booster", cells=cleared, points=-cost, events=events)
+    _ensure_playable(state, tab, events)
+    return {
+        "ok": True,
+        "kind": "booster",
+        "reason": None,
+        "cells": cleared,
+        "points": -cost,
+        "match": None,
+        "events": events,
+    }
 
 
-def apply(state: GameState, action: object) -> ActionResult:
-    """Apply one action in place; raise ``ReplayError`` (state untouched) if it is illegal."""
-    if not isinstance(action, dict) or action.get("type") not in ("chain", "booster", "next"):
+def _apply(state: GameState, tab: _Tiles, action: object) -> ActionResult:
+    if not isinstance(action, dict):
         raise ReplayError("bad_action", "type must be chain, booster or next")
-    kind = action["type"]
+    kind = action.get("type")
     if kind == "chain":
-        _check_keys(action, {"type", "cells"})
+        if len(action) != 2 or "cells" not in action:
+            raise _bad_keys(("type", "cells"))
         cells = action["cells"]
         if not isinstance(cells, list | tuple):
             raise ReplayError("bad_action", "cells must be a list")
-        _check_phase(state, kind)
-        return _apply_chain(state, _chain_cells(list(cells)))
+        _check_phase(state, "chain")
+        return _apply_chain(state, tab, _chain_cells(cells))
     if kind == "booster":
         name = action.get("name")
         if not isinstance(name, str):
             raise ReplayError("bad_action", "booster needs a name")
         if name not in BOOSTERS:
             raise ReplayError("booster_unknown", f"no booster {name!r}")
-        _check_keys(action, {"type", "name", "tile"} if name == "remove" else {"type", "name"})
-        return _apply_booster(state, action)
-    _check_keys(action, {"type"})
-    _check_phase(state, kind)
+        if name == "remove":
+            if len(action) != 3 or "name" not in action or "tile" not in action:
+                raise _bad_keys(("type", "name", "tile"))
+        elif len(action) != 2 or "name" not in action:
+            raise _bad_keys(("type", "name"))
+        return _apply_booster(state, tab, action)
+    if kind != "next":
+        raise ReplayError("bad_action", "type must be chain, booster or next")
+    if len(action) != 1:
+        raise _bad_keys(("type",))
+    _check_phase(state, "next")
     state.moves += 1
     _start_level(state, state.level + 1)
-    _fill(state)
+    _fill(state, tab)
     events = ["level_started"]
-    _ensure_playable(state, events)
-    return _result("next", events=events)
+    _ensure_playable(state, tab, events)
+    return {
+        "ok": True,
+        "kind": "next",
+        "reason": None,
+        "cells": [],
+        "points": 0,
+        "match": None,
+        "events": events,
+    }
+
+
+def apply(state: GameState, action: object) -> ActionResult:
+    """Apply one action in place; raise ``ReplayError`` (state untouched) if it is illegal."""
+    return _apply(state, _tables(state.tiles), action)
 
 
 def replay(
@@ -523,10 +630,11 @@ def replay(
         state = from_state.copy()
     if not isinstance(actions, list | tuple):
         raise ReplayError("bad_action", "actions must be a list")
+    tab = _tables(state.tiles)
     results = []
     for k, action in enumerate(actions):
         try:
-            results.append(apply(state, action))
+            results.append(_apply(state, tab, action))
         except ReplayError as exc:
             exc.index = k
             raise

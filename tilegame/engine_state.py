@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any, Final, TypedDict
 
 COLS: Final = 8
@@ -141,13 +141,40 @@ class GameState:
     reshuffles: int
 
     def copy(self) -> GameState:
-        return replace(self, tiles=list(self.tiles), board=list(self.board), used=dict(self.used))
+        return GameState(
+            self.seed,
+            self.rng,
+            list(self.tiles),
+            list(self.board),
+            self.level,
+            self.phase,
+            self.score,
+            self.total,
+            self.errors,
+            dict(self.used),
+            self.moves,
+            self.matches,
+            self.reshuffles,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The state as JSON-ready data (fresh lists; ``v`` is the format version)."""
-        d = asdict(self)
-        d["v"] = STATE_VERSION
-        return d
+        return {
+            "seed": self.seed,
+            "rng": self.rng,
+            "tiles": list(self.tiles),
+            "board": list(self.board),
+            "level": self.level,
+            "phase": self.phase,
+            "score": self.score,
+            "total": self.total,
+            "errors": self.errors,
+            "used": dict(self.used),
+            "moves": self.moves,
+            "matches": self.matches,
+            "reshuffles": self.reshuffles,
+            "v": STATE_VERSION,
+        }
 
     def below(self, n: int) -> int:
         self.rng, u = mulberry32(self.rng)
@@ -167,6 +194,13 @@ def as_int(value: object) -> int | None:
 def check_tiles(tiles: object) -> list[int]:
     if not isinstance(tiles, list | tuple) or not 1 <= len(tiles) <= MAX_TILES:
         raise ReplayError("bad_tileset", f"a list of 1..{MAX_TILES} codes")
+    if (
+        all(type(v) is int for v in tiles)
+        and min(tiles) >= UNKNOWN
+        and max(tiles) <= MAX_ATTRIBUTE
+        and max(tiles) != UNKNOWN
+    ):
+        return list(tiles)  # the common case: plain integers in range, one known at least
     out = []
     for code in tiles:
         v = as_int(code)
@@ -198,7 +232,31 @@ def canonical_json(value: object) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
 
 
+_INDEX_TEXT: Final = tuple(str(i) for i in range(MAX_TILES))
+
+
 def state_to_json(state: GameState) -> str:
+    """``canonical_json(state.to_dict())``, formatted directly (keys in sorted order).
+
+    Board cells (0..255) come from a table of their texts, other values from ``int.__repr__``;
+    a value that is not an integer makes it fall back to the general encoder (booleans,
+    which the engine never stores, would print as 0/1 here).
+    """
+    u, num, board = state.used, int.__repr__, state.board
+    try:
+        if len(u) == len(BOOSTER_NAMES) and min(board) >= 0:
+            return (
+                f'{{"board":[{",".join(map(_INDEX_TEXT.__getitem__, board))}],'
+                f'"errors":{num(state.errors)},"level":{num(state.level)},'
+                f'"matches":{num(state.matches)},"moves":{num(state.moves)},'
+                f'"phase":{num(state.phase)},"reshuffles":{num(state.reshuffles)},'
+                f'"rng":{num(state.rng)},"score":{num(state.score)},"seed":{num(state.seed)},'
+                f'"tiles":[{",".join(map(num, state.tiles))}],"total":{num(state.total)},'
+                f'"used":{{"reload":{num(u["reload"])},"remove":{num(u["remove"])},'
+                f'"shuffle":{num(u["shuffle"])}}},"v":{STATE_VERSION}}}'
+            )
+    except (TypeError, KeyError, IndexError, ValueError):
+        pass  # not plain integers (or an empty board): the general encoder says what it is
     return canonical_json(state.to_dict())
 
 
