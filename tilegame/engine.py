@@ -204,7 +204,7 @@ class _Tiles:
     a known one, plus a trailing 0 so that ``unknown[EMPTY]`` is 0.
     """
 
-    __slots__ = ("codes", "known", "n_known", "n_tiles", "unknown", "unknown_ids")
+    __slots__ = ("codes", "known", "known_bytes", "n_known", "n_tiles", "unknown")
 
     def __init__(self, codes: list[int]) -> None:
         self.codes = list(codes)
@@ -212,13 +212,11 @@ class _Tiles:
         self.n_known = len(self.known)
         self.n_tiles = len(codes)
         self.unknown = [1 if code == UNKNOWN else 0 for code in codes] + [0]
-        self.unknown_ids = [i for i, code in enumerate(codes) if code == UNKNOWN]
+        self.known_bytes = bytes(self.known)
 
     def unknown_on(self, board: list[int]) -> int:
-        """How many cells of ``board`` hold an unknown tile."""
-        if len(self.unknown_ids) <= 8:
-            return sum([board.count(t) for t in self.unknown_ids])
-        return sum(map(self.unknown.__getitem__, board))
+        """How many cells of ``board`` (tile indices, no EMPTY) hold an unknown tile."""
+        return len(bytes(board).translate(None, self.known_bytes))  # indices < MAX_TILES
 
 
 _TABLES: dict[tuple[int, ...], _Tiles] = {}
@@ -234,32 +232,35 @@ def _tables(tiles: list[int]) -> _Tiles:
     return tab
 
 
-def _draws(state: GameState, tab: _Tiles, count: int, unknown_on_board: int) -> list[int]:
+def _draws(
+    state: GameState, tab: _Tiles, count: int, unknown_on_board: int, leaving: int = 0
+) -> list[int]:
     """``count`` tiles drawn one after the other (the generator is Mulberry32, inlined; see
-    ``mulberry32``). ``unknown_on_board < 0``: not counted yet, count ``state.board`` (its
-    unknown tiles, EMPTY cells aside) when an unknown tile is first drawn."""
+    ``mulberry32``) while the board holds ``unknown_on_board`` unknown tiles, each drawn one
+    adding to it. ``unknown_on_board < 0``: count them when first needed, as the unknown
+    tiles of ``state.board`` (still whole) less the ``leaving`` unknown ones being cleared."""
     s, known, nk = state.rng, tab.known, tab.n_known
     out = []
     if state.level <= TRAINING_LEVELS:
         for _ in range(count):
             s = (s + _STEP) & MASK32
             t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
-            t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+            t ^= (t + (t ^ (t >> 7)) * (t | 61)) & MASK32
             out.append(known[((t ^ (t >> 14)) * nk) >> 32])
     else:
         nt, unknown = tab.n_tiles, tab.unknown
         for _ in range(count):
             s = (s + _STEP) & MASK32
             t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
-            t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+            t ^= (t + (t ^ (t >> 7)) * (t | 61)) & MASK32
             x = ((t ^ (t >> 14)) * nt) >> 32
             if unknown[x]:
                 if unknown_on_board < 0:
-                    unknown_on_board = tab.unknown_on(state.board)
+                    unknown_on_board = tab.unknown_on(state.board) - leaving
                 if unknown_on_board >= UNKNOWN_CAP:
                     s = (s + _STEP) & MASK32
                     t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
-                    t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+                    t ^= (t + (t ^ (t >> 7)) * (t | 61)) & MASK32
                     x = known[((t ^ (t >> 14)) * nk) >> 32]
                 else:
                     unknown_on_board += 1
@@ -272,12 +273,16 @@ def _fill(state: GameState, tab: _Tiles) -> None:
     state.board[:] = _draws(state, tab, CELLS, 0)
 
 
-def _gravity_refill(state: GameState, tab: _Tiles, columns: int, holes: int) -> None:
-    """Let the tiles fall in the columns flagged in the bit mask ``columns`` (the only ones
-    holding the ``holes`` EMPTY cells) and refill them column by column, each top to bottom."""
+def _clear(state: GameState, tab: _Tiles, cells: list[int], leaving: int) -> None:
+    """Clear ``cells`` (``leaving`` of them unknown tiles), let the tiles above fall and refill
+    the holes column by column (left to right), each top to bottom."""
     board = state.board
-    # The refill's draws, in order, before anything moves (gravity changes no count).
-    new = _draws(state, tab, holes, -1)
+    # The refill's draws come first: they depend on the board only through its unknown count.
+    new = _draws(state, tab, len(cells), -1, leaving)
+    columns = 0
+    for i in cells:
+        board[i] = EMPTY
+        columns |= 1 << (i % COLS)
     k = 0
     for c in range(COLS):
         if columns >> c & 1:
@@ -293,7 +298,7 @@ def _shuffle(state: GameState) -> None:
     for i in range(CELLS - 1, 0, -1):
         s = (s + _STEP) & MASK32
         t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
-        t ^= (t + (((t ^ (t >> 7)) * (t | 61)) & MASK32)) & MASK32
+        t ^= (t + (t ^ (t >> 7)) * (t | 61)) & MASK32
         j = ((t ^ (t >> 14)) * (i + 1)) >> 32
         board[i], board[j] = board[j], board[i]
     state.rng = s
@@ -492,11 +497,7 @@ def _apply_chain(state: GameState, tab: _Tiles, cells: list[int]) -> ActionResul
     points = 10 * n + 5 * (n - 3) ** 2 + (MATCH_BONUS if n_unknown else 0)  # chain_points
     state.score += points
     state.total += points
-    columns = 0
-    for i in cells:
-        board[i] = EMPTY
-        columns |= 1 << (i % COLS)
-    _gravity_refill(state, tab, columns, n)
+    _clear(state, tab, cells, n_unknown)
     events = []
     if state.score >= level_row(state.level)[0]:
         state.phase = CLEARED
@@ -542,14 +543,9 @@ def _apply_booster(state: GameState, tab: _Tiles, action: dict[Any, Any]) -> Act
     elif name == "reload":
         _fill(state, tab)
     else:
-        board = state.board
-        columns = 0
-        for i in range(CELLS):
-            if board[i] == tile:
-                board[i] = EMPTY
-                cleared.append(list(_XY[i]))
-                columns |= 1 << (i % COLS)
-        _gravity_refill(state, tab, columns, len(cleared))
+        cells = [i for i, t in enumerate(state.board) if t == tile]
+        cleared = [list(_XY[i]) for i in cells]
+        _clear(state, tab, cells, len(cells) * tab.unknown[tile])
     events: list[str] = []
     _ensure_playable(state, tab, events)
     return {

@@ -266,6 +266,7 @@ def digest(state: GameState) -> str:
 
 
 _STATE_KEYS: Final = {f.name for f in fields(GameState)} | {"v"}
+_NUMBER_KEYS: Final = tuple(sorted(_STATE_KEYS - {"board", "tiles", "used"}))
 
 
 def state_from_json(text: str) -> GameState:
@@ -274,11 +275,13 @@ def state_from_json(text: str) -> GameState:
         d = json.loads(text)
     except ValueError as exc:
         raise ReplayError("bad_state", "not JSON") from exc
-    if not isinstance(d, dict) or set(d) != _STATE_KEYS or d["v"] != STATE_VERSION:
+    if not isinstance(d, dict) or d.keys() != _STATE_KEYS or d["v"] != STATE_VERSION:
         raise ReplayError("bad_state", "wrong keys or version")
     nums: dict[str, int] = {}
-    for key in _STATE_KEYS - {"board", "tiles", "used"}:
-        v = as_int(d[key])
+    for key in _NUMBER_KEYS:
+        v = d[key]
+        if type(v) is not int:
+            v = as_int(v)
         if v is None or v < 0:
             raise ReplayError("bad_state", f"{key} must be a non-negative integer")
         nums[key] = v
@@ -286,10 +289,13 @@ def state_from_json(text: str) -> GameState:
     board, used = d["board"], d["used"]
     if not isinstance(board, list) or len(board) != CELLS:
         raise ReplayError("bad_state", "board must hold 80 tile indices")
-    cells = [as_int(t) for t in board]
-    if any(t is None or not 0 <= t < len(tiles) for t in cells):
+    if set(map(type, board)) != {int}:  # not plain integers: convert what can be
+        board = [as_int(t) for t in board]
+        if None in board:
+            raise ReplayError("bad_state", "board must hold 80 tile indices")
+    if min(board) < 0 or max(board) >= len(tiles):
         raise ReplayError("bad_state", "board must hold 80 tile indices")
-    if not isinstance(used, dict) or set(used) != set(BOOSTER_NAMES):
+    if not isinstance(used, dict) or used.keys() != set(BOOSTER_NAMES):
         raise ReplayError("bad_state", "used must name every booster")
     uses = {n: as_int(used[n]) for n in BOOSTER_NAMES}
     if (
@@ -301,6 +307,5 @@ def state_from_json(text: str) -> GameState:
     ):
         raise ReplayError("bad_state", "a value is out of range")
     nums.pop("v")
-    board_ints = [t for t in cells if t is not None]
     used_ints = {n: u for n, u in uses.items() if u is not None}
-    return GameState(tiles=tiles, board=board_ints, used=used_ints, **nums)
+    return GameState(tiles=tiles, board=list(board), used=used_ints, **nums)
