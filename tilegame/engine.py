@@ -107,6 +107,9 @@ from __future__ import annotations
 
 from typing import Any, Final
 
+import numpy as np
+import numpy.typing as npt
+
 from tilegame.engine_state import (
     BOOSTER_NAMES,
     BOOSTERS,
@@ -120,6 +123,7 @@ from tilegame.engine_state import (
     MAX_AUTO_SHUFFLES,
     MAX_LEVEL,
     MAX_REGENERATIONS,
+    MAX_TILES,
     OVER,
     PLAYING,
     ROWS,
@@ -195,16 +199,32 @@ _PAIRS: Final = tuple(
 _XY: Final = tuple((i % COLS, i // COLS) for i in range(CELLS))
 _COLUMN: Final = tuple(slice(c, CELLS, COLS) for c in range(COLS))
 _STEP: Final = 0x6D2B79F5  # Mulberry32's increment (the generator is inlined below)
+_LONG_RUN: Final = 32  # from this many draws on, the generator runs in numpy lanes
+_RUN: Final = np.arange(1, 2 * CELLS + 1, dtype=np.uint64) * np.uint64(_STEP)
+_SHUFFLE_SIZES: Final = np.arange(CELLS, 1, -1, dtype=np.uint64)  # i + 1 for i = 79..1
+_M64, _S1, _S7, _S14, _S15, _S32, _S61 = (np.uint64(v) for v in (MASK32, 1, 7, 14, 15, 32, 61))
 
 
 class _Tiles:
     """What the hot paths need of one tile set, computed once per replay.
 
     ``known``: known tile indices ascending; ``unknown``: 1 for an unknown tile index, 0 for
-    a known one, plus a trailing 0 so that ``unknown[EMPTY]`` is 0.
+    a known one, plus a trailing 0 so that ``unknown[EMPTY]`` is 0. ``lanes``: three
+    ``bytes.translate`` tables from tile index to one byte per cell for ``_playable_lanes``
+    (the attribute's rank from 1 with unknown 0xFE, the same with unknown 0xFF, and 1 for
+    unknown), or None when the tile set has more attributes than a byte can rank.
     """
 
-    __slots__ = ("codes", "known", "known_bytes", "n_known", "n_tiles", "unknown")
+    __slots__ = (
+        "codes",
+        "known",
+        "known_array",
+        "known_bytes",
+        "lanes",
+        "n_known",
+        "n_tiles",
+        "unknown",
+    )
 
     def __init__(self, codes: list[int]) -> None:
         self.codes = list(codes)
@@ -213,6 +233,16 @@ class _Tiles:
         self.n_tiles = len(codes)
         self.unknown = [1 if code == UNKNOWN else 0 for code in codes] + [0]
         self.known_bytes = bytes(self.known)
+        self.known_array = np.array(self.known, dtype=np.int64)
+        rank = {a: k + 1 for k, a in enumerate(sorted({c for c in codes if c != UNKNOWN}))}
+        self.lanes: tuple[bytes, bytes, bytes] | None = None
+        if len(rank) <= 0xFD:
+            pad = bytes(MAX_TILES - len(codes))
+            self.lanes = (
+                bytes(rank.get(c, 0xFE) for c in codes) + pad,
+                bytes(rank.get(c, 0xFF) for c in codes) + pad,
+                bytes(self.unknown[:-1]) + pad,
+            )
 
     def unknown_on(self, board: list[int]) -> int:
         """How many cells of ``board`` (tile indices, no EMPTY) hold an unknown tile."""
@@ -232,6 +262,27 @@ def _tables(tiles: list[int]) -> _Tiles:
     return tab
 
 
+def _outputs(s: int, count: int) -> npt.NDArray[np.uint64]:
+    """The generator's next ``count`` outputs from state ``s``, at once: Mulberry32's state
+    after k steps is ``s + k * step`` (mod 2**32); ``mulberry32`` applied to each, in uint64
+    lanes (each product of two 32-bit values fits, and a wrapped sum keeps its low 32 bits)."""
+    x = _RUN[:count] + np.uint64(s)
+    x &= _M64
+    t = x >> _S15
+    t ^= x
+    x |= _S1
+    t *= x
+    t &= _M64
+    y = t >> _S7
+    y ^= t
+    y *= t | _S61
+    y += t
+    y &= _M64
+    t ^= y
+    t ^= t >> _S14
+    return t
+
+
 def _draws(
     state: GameState, tab: _Tiles, count: int, unknown_on_board: int, leaving: int = 0
 ) -> list[int]:
@@ -240,6 +291,32 @@ def _draws(
     adding to it. ``unknown_on_board < 0``: count them when first needed, as the unknown
     tiles of ``state.board`` (still whole) less the ``leaving`` unknown ones being cleared."""
     s, known, nk = state.rng, tab.known, tab.n_known
+    if count >= _LONG_RUN:  # a new board: the generator's outputs at once
+        if state.level <= TRAINING_LEVELS:
+            state.rng = (s + count * _STEP) & MASK32
+            drawn: list[int] = tab.known_array[
+                (_outputs(s, count) * np.uint64(nk)) >> _S32
+            ].tolist()
+            return drawn
+        outs = _outputs(s, 2 * count)  # at most two draws per tile
+        tiles = ((outs * np.uint64(tab.n_tiles)) >> _S32).tolist()
+        knowns = ((outs * np.uint64(nk)) >> _S32).tolist()
+        unknown, k = tab.unknown, 0
+        out = []
+        for _ in range(count):
+            x = tiles[k]
+            k += 1
+            if unknown[x]:
+                if unknown_on_board < 0:
+                    unknown_on_board = tab.unknown_on(state.board) - leaving
+                if unknown_on_board >= UNKNOWN_CAP:
+                    x = known[knowns[k]]
+                    k += 1
+                else:
+                    unknown_on_board += 1
+            out.append(x)
+        state.rng = (s + k * _STEP) & MASK32
+        return out
     out = []
     if state.level <= TRAINING_LEVELS:
         for _ in range(count):
@@ -295,18 +372,83 @@ def _clear(state: GameState, tab: _Tiles, cells: list[int], leaving: int) -> Non
 
 def _shuffle(state: GameState) -> None:
     board, s = state.board, state.rng
-    for i in range(CELLS - 1, 0, -1):
-        s = (s + _STEP) & MASK32
-        t = ((s ^ (s >> 15)) * (s | 1)) & MASK32
-        t ^= (t + (t ^ (t >> 7)) * (t | 61)) & MASK32
-        j = ((t ^ (t >> 14)) * (i + 1)) >> 32
+    js = ((_outputs(s, CELLS - 1) * _SHUFFLE_SIZES) >> _S32).tolist()
+    state.rng = (s + (CELLS - 1) * _STEP) & MASK32
+    for i, j in zip(range(CELLS - 1, 0, -1), js, strict=True):
         board[i], board[j] = board[j], board[i]
-    state.rng = s
 
 
-def _playable(board: list[int], codes: list[int]) -> bool:
-    """``has_valid_chain`` on a board and its tile codes (cells looked up as needed)."""
-    for m in range(CELLS):
+def _lane_masks(byte: int, cells: Any) -> int:
+    return sum(byte << (8 * i) for i in cells)
+
+
+# Byte-lane arithmetic on the board as one integer (cell i in byte i, little-endian): per
+# direction d > 0 the shift, the lanes m whose neighbour m + d exists (high bit, low bit),
+# and the lanes m whose neighbour m - d exists (low bit).
+_L7E: Final = _lane_masks(0x7E, range(CELLS))
+_L7F: Final = _lane_masks(0x7F, range(CELLS))
+_L80: Final = _lane_masks(0x80, range(CELLS))
+_LANE_STEPS: Final = tuple(
+    (
+        8 * d,
+        _lane_masks(0x80, [m for m in range(CELLS) if m + d in _ADJACENT[m]]),
+        _lane_masks(0x01, [m for m in range(CELLS) if m + d in _ADJACENT[m]]),
+        _lane_masks(0x01, [m for m in range(CELLS) if m - d in _ADJACENT[m]]),
+    )
+    for d in (1, COLS - 1, COLS, COLS + 1)
+)
+
+
+def _playable_lanes(board: list[int], tab: _Tiles, lanes: tuple[bytes, bytes, bytes]) -> bool:
+    """The whole-board ``has_valid_chain``, eight cells at a time per machine word.
+
+    A chain with a known middle m clears iff m has two neighbours of its attribute, or one
+    and an unknown neighbour: the per-cell counts of equal and of unknown neighbours are
+    summed in byte lanes (equal lanes found as zero bytes of a XOR; unknown cells are 0xFE
+    on one side and 0xFF on the other, so they never compare equal). A chain with an
+    unknown middle needs two of its neighbours to share an attribute: checked per unknown
+    cell (at most ``UNKNOWN_CAP`` after a refill, usually)."""
+    raw = bytes(board)
+    a = int.from_bytes(raw.translate(lanes[0]), "little")
+    b = int.from_bytes(raw.translate(lanes[1]), "little")
+    unknown_cells = raw.translate(lanes[2])
+    u = int.from_bytes(unknown_cells, "little")
+    same = near_unknown = 0
+    for shift, ahead80, ahead01, behind01 in _LANE_STEPS:
+        x = a ^ (b >> shift)  # lane m: zero iff m and m + d hold one attribute
+        e = (~(((x & _L7F) + _L7F) | x) & ahead80) >> 7
+        same += e + (e << shift)  # m + d is also a neighbour of its own neighbour m
+        if u:
+            near_unknown += ((u >> shift) & ahead01) + ((u << shift) & behind01)
+    if ((same + _L7E) | ((same + _L7F) & (near_unknown + _L7F))) & _L80:
+        return True
+    if u:
+        codes = tab.codes
+        m = unknown_cells.find(1)
+        while m >= 0:
+            seen: list[int] = []
+            for n in NEIGHBOURS[m]:
+                c = codes[board[n]]
+                if c != UNKNOWN:
+                    if c in seen:
+                        return True
+                    seen.append(c)
+            m = unknown_cells.find(1, m + 1)
+    return False
+
+
+def _playable(board: list[int], tab: _Tiles) -> bool:
+    """``has_valid_chain`` of a board: most live boards show a chain in their top row, so
+    look there cell by cell first, then test the whole board at once."""
+    lanes = tab.lanes
+    if lanes is not None:
+        return _playable_scan(board, tab.codes, COLS) or _playable_lanes(board, tab, lanes)
+    return _playable_scan(board, tab.codes, CELLS)
+
+
+def _playable_scan(board: list[int], codes: list[int], cells: int) -> bool:
+    """Whether a clearing chain has its middle among the first ``cells`` cells."""
+    for m in range(cells):
         cm = codes[board[m]]
         if cm != UNKNOWN:
             same = unknown = 0
@@ -333,7 +475,7 @@ def _playable(board: list[int], codes: list[int]) -> bool:
 
 def has_valid_chain(state: GameState) -> bool:
     """Whether some chain on the board would clear."""
-    return _playable(state.board, state.tiles)
+    return _playable(state.board, _tables(state.tiles))
 
 
 def valid_chains(state: GameState, limit: int = 0) -> list[list[list[int]]]:
@@ -361,18 +503,18 @@ def valid_chains(state: GameState, limit: int = 0) -> list[list[list[int]]]:
 
 
 def _ensure_playable(state: GameState, tab: _Tiles, events: list[str]) -> None:
-    if _playable(state.board, tab.codes):
+    if _playable(state.board, tab):
         return
     for _ in range(MAX_AUTO_SHUFFLES):
         _shuffle(state)
         state.reshuffles += 1
         events.append("reshuffled")
-        if _playable(state.board, tab.codes):
+        if _playable(state.board, tab):
             return
     for _ in range(MAX_REGENERATIONS):
         _fill(state, tab)
         events.append("regenerated")
-        if _playable(state.board, tab.codes):
+        if _playable(state.board, tab):
             return
     t = tab.known[0]
     for c in range(3):

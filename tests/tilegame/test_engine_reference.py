@@ -239,3 +239,26 @@ def test_states_of_different_tile_sets_can_be_played_in_turns():
         for state, (_, acts, _) in zip(states, games, strict=True):
             engine.apply(state, acts[step])
     assert [engine.digest(s) for s in states] == [d for _, _, d in games]
+
+
+@pytest.mark.parametrize(
+    "tiles",
+    [
+        [*range(40), -1, -1],  # many attributes: boards without a chain are common
+        [a for a in range(40) for _ in range(2)] + [-1] * 6,  # two images per attribute
+        [*range(255), -1],  # more attributes than the whole-board test ranks in a byte
+    ],
+)
+def test_boards_with_and_without_a_chain_are_told_apart(tiles):
+    rng = random.Random(len(tiles))
+    state = engine.new_game(1, tiles, 3)
+    seen = set()
+    for _ in range(60):
+        state.board = random_board(rng, tiles)
+        if rng.random() < 0.5:  # unknown cells with two equal neighbours, or not
+            for i in rng.sample(range(80), 3):
+                state.board[i] = len(tiles) - 1
+        want = bool(reference_valid_chains(state))
+        assert engine.has_valid_chain(state) == want
+        seen.add(want)
+    assert seen == {True, False}
