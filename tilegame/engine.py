@@ -1,7 +1,8 @@
 """The tile-matching game's rules (PURE: no Django). ``static/tilegame/engine.js`` is the same
 rules in JavaScript; the shared vectors in ``tests/vectors/`` prove the two equal.
 
-Every choice below is pinned; engine.js mirrors it line for line. Integer arithmetic only.
+Every choice below is pinned; engine.js implements each of them as written. Integer
+arithmetic only.
 
 Generator
     Mulberry32 on a 32-bit state, masked to 32 bits after every add and multiply. The state
@@ -101,6 +102,17 @@ copy. Incremental replay: keep ``state_to_json`` of the last verified state and 
 
 Layout: constants, generator, level table, ``GameState`` and canonical JSON live in
 ``tilegame/engine_state.py`` (also PURE); import every public name from here.
+
+Speed (the server replays every submitted action): the rules above are what counts; the
+code takes shortcuts with the same outcome. Per tile set, tables are built once and cached
+(``_Tiles``). The generator is inlined; for runs of 32 draws or more (new boards,
+shuffles) it is evaluated in numpy uint64 lanes, the state after k steps being
+``seed + k * 0x6D2B79F5``. A refill's draws are taken before the holes are made (they
+depend on the board only through its unknown count, which is counted only once an unknown
+tile is drawn). "Some chain clears" looks at the top row cell by cell, then at the whole
+board at once in byte lanes of one integer (``_playable_lanes``). The state text is
+formatted directly. ``tests/tilegame/test_engine_reference.py`` holds these to slow
+references; ``bench/bench_engine.py`` measures them against engine.js under node.
 """
 
 from __future__ import annotations
@@ -291,7 +303,7 @@ def _draws(
     adding to it. ``unknown_on_board < 0``: count them when first needed, as the unknown
     tiles of ``state.board`` (still whole) less the ``leaving`` unknown ones being cleared."""
     s, known, nk = state.rng, tab.known, tab.n_known
-    if count >= _LONG_RUN:  # a new board: the generator's outputs at once
+    if count >= _LONG_RUN:  # a new board (or a long clear): the outputs computed at once
         if state.level <= TRAINING_LEVELS:
             state.rng = (s + count * _STEP) & MASK32
             drawn: list[int] = tab.known_array[
@@ -356,18 +368,20 @@ def _clear(state: GameState, tab: _Tiles, cells: list[int], leaving: int) -> Non
     board = state.board
     # The refill's draws come first: they depend on the board only through its unknown count.
     new = _draws(state, tab, len(cells), -1, leaving)
-    columns = 0
+    holes = [0] * COLS
     for i in cells:
         board[i] = EMPTY
-        columns |= 1 << (i % COLS)
+        holes[i % COLS] += 1
     k = 0
     for c in range(COLS):
-        if columns >> c & 1:
+        h = holes[c]
+        if h:
             col = _COLUMN[c]
-            kept = [t for t in board[col] if t != EMPTY]
-            gap = ROWS - len(kept)
-            board[col] = new[k : k + gap] + kept
-            k += gap
+            kept = board[col]  # the column top to bottom
+            for _ in range(h):
+                kept.remove(EMPTY)
+            board[col] = new[k : k + h] + kept
+            k += h
 
 
 def _shuffle(state: GameState) -> None:
@@ -400,7 +414,7 @@ _LANE_STEPS: Final = tuple(
 
 
 def _playable_lanes(board: list[int], tab: _Tiles, lanes: tuple[bytes, bytes, bytes]) -> bool:
-    """The whole-board ``has_valid_chain``, eight cells at a time per machine word.
+    """The whole-board ``has_valid_chain``: all 80 cells at once, one byte lane per cell.
 
     A chain with a known middle m clears iff m has two neighbours of its attribute, or one
     and an unknown neighbour: the per-cell counts of equal and of unknown neighbours are
@@ -641,7 +655,9 @@ def _apply_chain(state: GameState, tab: _Tiles, cells: list[int]) -> ActionResul
     state.total += points
     _clear(state, tab, cells, n_unknown)
     events = []
-    if state.score >= level_row(state.level)[0]:
+    level = state.level
+    target = LEVEL_TABLE[level - 1][0] if level <= len(LEVEL_TABLE) else level_row(level)[0]
+    if state.score >= target:
         state.phase = CLEARED
         events.append("level_cleared")
     else:
@@ -709,9 +725,10 @@ def _apply(state: GameState, tab: _Tiles, action: object) -> ActionResult:
         if len(action) != 2 or "cells" not in action:
             raise _bad_keys(("type", "cells"))
         cells = action["cells"]
-        if not isinstance(cells, list | tuple):
+        if type(cells) is not list and not isinstance(cells, list | tuple):
             raise ReplayError("bad_action", "cells must be a list")
-        _check_phase(state, "chain")
+        if state.phase != PLAYING:
+            _check_phase(state, "chain")
         return _apply_chain(state, tab, _chain_cells(cells))
     if kind == "booster":
         name = action.get("name")

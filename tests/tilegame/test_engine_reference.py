@@ -119,7 +119,7 @@ def test_a_clear_refills_as_the_written_rule_says(tiles):
 
 def test_a_remove_refills_as_the_written_rule_says():
     rng = random.Random(5)
-    compared = unknown_removed = 0
+    compared = unknown_removed = many = 0
     for tiles in TILE_SETS:
         for _ in range(60):
             state = engine.new_game(rng.randrange(2**32), tiles, 5)
@@ -134,7 +134,8 @@ def test_a_remove_refills_as_the_written_rule_says():
                 assert (state.board, state.rng) == expected
                 compared += 1
                 unknown_removed += tiles[tile] == engine.UNKNOWN
-    assert compared > 150 and unknown_removed > 5
+                many += len(index) >= 32  # a refill as long as a new board's
+    assert compared > 150 and unknown_removed > 5 and many > 5
 
 
 def reference_valid_chains(state: engine.GameState) -> list[list[list[int]]]:
