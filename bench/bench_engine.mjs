@@ -1,23 +1,30 @@
 // Node half of bench/bench_engine.py: replay the same games with engine.js.
-//   node bench/bench_engine.mjs GAMES.json
+//   node bench/bench_engine.mjs GAMES.json [cpu|wall]
 // GAMES.json: {"batch": n, "games": [{seed, tiles, level, actions, saved: [state text]}]},
 // saved[k] being the state before actions[k * n .. (k + 1) * n].
 // After a JIT warm-up it prints one JSON line, per game: the final digest, the digest after
 // every batch (the server's step: restore the state text, replay the batch, digest, save)
 // and the cost of one digest. Then, for every line read on stdin, it times one pass and
 // prints one JSON line, per game: the whole game's replay cost per action and each batch's
-// verification time.
+// verification time. Times are the process's CPU time (user + system; default) or wall time.
 import { readFileSync } from "node:fs";
 import { createInterface } from "node:readline";
 
 import * as engine from "../static/tilegame/engine.js";
 
 const { batch, games } = JSON.parse(readFileSync(process.argv[2], "utf8"));
+const wall = process.argv[3] === "wall";
 
-function timed(fn) {
-  const t0 = process.hrtime.bigint();
+function timed(fn) { // ns
+  if (wall) {
+    const t0 = process.hrtime.bigint();
+    fn();
+    return Number(process.hrtime.bigint() - t0);
+  }
+  const t0 = process.cpuUsage();
   fn();
-  return Number(process.hrtime.bigint() - t0); // ns
+  const d = process.cpuUsage(t0);
+  return (d.user + d.system) * 1000;
 }
 
 function verify(game, saved, actions) {

@@ -13,8 +13,10 @@ same digest after every slice and at the end of every game.
 
 Timing: ``passes`` passes alternate the engines (node runs as one process that times one
 pass per request, after a JIT warm-up), and every figure is the best over the passes, so
-that a busy moment of a shared machine does not fall on one side only. Needs ``node`` on
-PATH.
+that a busy moment of a shared machine does not fall on one side only. The clock is the
+process's CPU time on both sides (``time.process_time``, ``process.cpuUsage``), which
+other processes on a shared machine do not inflate; ``--clock wall`` times wall-clock
+instead. Needs ``node`` on PATH.
 """
 
 from __future__ import annotations
@@ -66,10 +68,14 @@ def long_game(n: int, seed: int, tiles: list[int]) -> dict[str, Any]:
     return {"seed": seed, "tiles": tiles, "level": 1, "actions": actions}
 
 
+CLOCK = {"cpu": time.process_time, "wall": time.perf_counter}
+clock = CLOCK["cpu"]
+
+
 def timed(fn: Callable[[], object]) -> float:
-    t0 = time.perf_counter()
+    t0 = clock()
     fn()
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def saved_states(game: dict[str, Any], batch: int) -> list[str]:
@@ -134,7 +140,10 @@ def main() -> None:
     parser.add_argument("--passes", type=int, default=15)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--batch", type=int, default=200)
+    parser.add_argument("--clock", choices=sorted(CLOCK), default="cpu")
     args = parser.parse_args()
+    global clock
+    clock = CLOCK[args.clock]
 
     games = [
         long_game(args.actions, args.seed, SESSION),
@@ -157,7 +166,7 @@ def main() -> None:
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
         json.dump({"batch": args.batch, "games": games}, fh)
     node = subprocess.Popen(
-        ["node", str(ROOT / "bench" / "bench_engine.mjs"), fh.name],
+        ["node", str(ROOT / "bench" / "bench_engine.mjs"), fh.name, args.clock],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
     assert node.stdin is not None and node.stdout is not None
@@ -169,6 +178,7 @@ def main() -> None:
             assert p["batch_digests"] == j["batch_digests"], "engine.js and engine.py disagree"
         checked = sum(len(p["batch_digests"]) for p in py_outcome)
         print(f"digests equal in both engines: {len(games)} final states, {checked} batch states")
+        print(f"timing: best of {args.passes} alternating passes, {args.clock} time")
         py = js = None
         for _ in range(args.passes):
             py = best(py, [python_pass(g, args.batch) for g in games])
