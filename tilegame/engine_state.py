@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any, Final, TypedDict
 
 COLS: Final = 8
@@ -141,13 +141,40 @@ class GameState:
     reshuffles: int
 
     def copy(self) -> GameState:
-        return replace(self, tiles=list(self.tiles), board=list(self.board), used=dict(self.used))
+        return GameState(
+            self.seed,
+            self.rng,
+            list(self.tiles),
+            list(self.board),
+            self.level,
+            self.phase,
+            self.score,
+            self.total,
+            self.errors,
+            dict(self.used),
+            self.moves,
+            self.matches,
+            self.reshuffles,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The state as JSON-ready data (fresh lists; ``v`` is the format version)."""
-        d = asdict(self)
-        d["v"] = STATE_VERSION
-        return d
+        return {
+            "seed": self.seed,
+            "rng": self.rng,
+            "tiles": list(self.tiles),
+            "board": list(self.board),
+            "level": self.level,
+            "phase": self.phase,
+            "score": self.score,
+            "total": self.total,
+            "errors": self.errors,
+            "used": dict(self.used),
+            "moves": self.moves,
+            "matches": self.matches,
+            "reshuffles": self.reshuffles,
+            "v": STATE_VERSION,
+        }
 
     def below(self, n: int) -> int:
         self.rng, u = mulberry32(self.rng)
@@ -167,6 +194,13 @@ def as_int(value: object) -> int | None:
 def check_tiles(tiles: object) -> list[int]:
     if not isinstance(tiles, list | tuple) or not 1 <= len(tiles) <= MAX_TILES:
         raise ReplayError("bad_tileset", f"a list of 1..{MAX_TILES} codes")
+    if (
+        all(type(v) is int for v in tiles)
+        and min(tiles) >= UNKNOWN
+        and max(tiles) <= MAX_ATTRIBUTE
+        and max(tiles) != UNKNOWN
+    ):
+        return list(tiles)  # the common case: plain integers in range, one known at least
     out = []
     for code in tiles:
         v = as_int(code)
@@ -198,7 +232,31 @@ def canonical_json(value: object) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
 
 
+_INDEX_TEXT: Final = tuple(str(i) for i in range(MAX_TILES))
+
+
 def state_to_json(state: GameState) -> str:
+    """``canonical_json(state.to_dict())``, formatted directly (keys in sorted order).
+
+    Board cells (0..255) come from a table of their texts, other values from ``int.__repr__``;
+    a value that is not an integer makes it fall back to the general encoder (booleans,
+    which the engine never stores, would print as 0/1 here).
+    """
+    u, num, board = state.used, int.__repr__, state.board
+    try:
+        if len(u) == len(BOOSTER_NAMES) and min(board) >= 0:
+            return (
+                f'{{"board":[{",".join(map(_INDEX_TEXT.__getitem__, board))}],'
+                f'"errors":{num(state.errors)},"level":{num(state.level)},'
+                f'"matches":{num(state.matches)},"moves":{num(state.moves)},'
+                f'"phase":{num(state.phase)},"reshuffles":{num(state.reshuffles)},'
+                f'"rng":{num(state.rng)},"score":{num(state.score)},"seed":{num(state.seed)},'
+                f'"tiles":[{",".join(map(num, state.tiles))}],"total":{num(state.total)},'
+                f'"used":{{"reload":{num(u["reload"])},"remove":{num(u["remove"])},'
+                f'"shuffle":{num(u["shuffle"])}}},"v":{STATE_VERSION}}}'
+            )
+    except (TypeError, KeyError, IndexError, ValueError):
+        pass  # not plain integers (or an empty board): the general encoder says what it is
     return canonical_json(state.to_dict())
 
 
@@ -208,6 +266,7 @@ def digest(state: GameState) -> str:
 
 
 _STATE_KEYS: Final = {f.name for f in fields(GameState)} | {"v"}
+_NUMBER_KEYS: Final = tuple(sorted(_STATE_KEYS - {"board", "tiles", "used"}))
 
 
 def state_from_json(text: str) -> GameState:
@@ -216,11 +275,13 @@ def state_from_json(text: str) -> GameState:
         d = json.loads(text)
     except ValueError as exc:
         raise ReplayError("bad_state", "not JSON") from exc
-    if not isinstance(d, dict) or set(d) != _STATE_KEYS or d["v"] != STATE_VERSION:
+    if not isinstance(d, dict) or d.keys() != _STATE_KEYS or d["v"] != STATE_VERSION:
         raise ReplayError("bad_state", "wrong keys or version")
     nums: dict[str, int] = {}
-    for key in _STATE_KEYS - {"board", "tiles", "used"}:
-        v = as_int(d[key])
+    for key in _NUMBER_KEYS:
+        v = d[key]
+        if type(v) is not int:
+            v = as_int(v)
         if v is None or v < 0:
             raise ReplayError("bad_state", f"{key} must be a non-negative integer")
         nums[key] = v
@@ -228,10 +289,13 @@ def state_from_json(text: str) -> GameState:
     board, used = d["board"], d["used"]
     if not isinstance(board, list) or len(board) != CELLS:
         raise ReplayError("bad_state", "board must hold 80 tile indices")
-    cells = [as_int(t) for t in board]
-    if any(t is None or not 0 <= t < len(tiles) for t in cells):
+    if set(map(type, board)) != {int}:  # not plain integers: convert what can be
+        board = [as_int(t) for t in board]
+        if None in board:
+            raise ReplayError("bad_state", "board must hold 80 tile indices")
+    if min(board) < 0 or max(board) >= len(tiles):
         raise ReplayError("bad_state", "board must hold 80 tile indices")
-    if not isinstance(used, dict) or set(used) != set(BOOSTER_NAMES):
+    if not isinstance(used, dict) or used.keys() != set(BOOSTER_NAMES):
         raise ReplayError("bad_state", "used must name every booster")
     uses = {n: as_int(used[n]) for n in BOOSTER_NAMES}
     if (
@@ -243,6 +307,5 @@ def state_from_json(text: str) -> GameState:
     ):
         raise ReplayError("bad_state", "a value is out of range")
     nums.pop("v")
-    board_ints = [t for t in cells if t is not None]
     used_ints = {n: u for n, u in uses.items() if u is not None}
-    return GameState(tiles=tiles, board=board_ints, used=used_ints, **nums)
+    return GameState(tiles=tiles, board=list(board), used=used_ints, **nums)
