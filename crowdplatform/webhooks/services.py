@@ -34,6 +34,7 @@ from django.db.models import F, Q
 from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient
+from crowdplatform.celery import app as celery_app
 from crowdplatform.core import http
 from crowdplatform.webhooks import signing
 from crowdplatform.webhooks.models import WebhookDelivery
@@ -54,6 +55,11 @@ EVENTS: dict[str, str] = {
 
 class WebhookTransientError(Exception):
     """A failed attempt worth retrying (raised by :func:`delivery_attempt`)."""
+
+
+def _deliver_task():
+    """The deliver task by name (tasks import this module, not the other way round)."""
+    return celery_app.signature("webhooks.deliver")
 
 
 def _lease() -> timedelta:
@@ -79,9 +85,7 @@ def delivery_create(
 
 def delivery_enqueue(*, delivery_id: int) -> None:
     """Enqueue the deliver task after commit; a lost enqueue is recovered by the sweeper."""
-    from crowdplatform.webhooks.tasks import webhook_deliver
-
-    transaction.on_commit(lambda: webhook_deliver.delay(delivery_id), robust=True)
+    transaction.on_commit(lambda: _deliver_task().delay(delivery_id), robust=True)
 
 
 def delivery_retry(*, delivery: WebhookDelivery) -> None:
@@ -112,11 +116,10 @@ def deliveries_sweep(*, now=None, older_than: float | None = None) -> int:
         )
         .values_list("pk", flat=True)[:1000]
     )
-    from crowdplatform.webhooks.tasks import webhook_deliver
-
+    task = _deliver_task()
     count = 0
     for pk in due:
-        webhook_deliver.delay(pk)
+        task.delay(pk)
         count += 1
     return count
 

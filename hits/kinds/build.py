@@ -28,17 +28,10 @@ from typing import Any
 from django.utils.html import escape, format_html, format_html_join
 from django.utils.safestring import SafeString, mark_safe
 
+from crowdplatform.core.grid import COLOUR_HEX, COLOURS, MAX_PER_COLOUR, N_CELLS, SIDE
 from hits.kinds import KindValidationError, register
 
 #: Side of the square grid; the tabletop is 41.4 cm, a cell (one block) 4.6 cm.
-SIDE = 9
-N_CELLS = SIDE * SIDE
-CELL_CM = 4.6
-#: Colour names in cell-code order (code 1..4); code 0 is an empty cell.
-COLOURS = ("red", "yellow", "green", "blue")
-#: Display colours (also used by static/hits/grid.js; keep them in step).
-COLOUR_HEX = {1: "#d64541", 2: "#f2c230", 3: "#3a9d5d", 4: "#3b6fd6"}
-MAX_PER_COLOUR = 15
 MAX_NAME = 40
 MAX_TITLE = 80
 MAX_CLASS_NAME = 60

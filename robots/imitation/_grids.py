@@ -7,16 +7,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-#: Side of the square workspace grid (the robot's tabletop, 9 x 9 cells).
-SIDE = 9
-#: Number of cells in a grid.
-N_CELLS = SIDE * SIDE
-#: Block colours in cell-code order (code 1..4); code 0 is an empty cell.
-COLOURS = ("red", "yellow", "green", "blue")
-#: Number of block colours (K in seed 000).
-N_COLOURS = len(COLOURS)
-#: Blocks of one colour available to a demonstrator (seed 000, section III-C).
-MAX_BLOCKS_PER_COLOUR = 15
+from crowdplatform.core.grid import COLOURS, N_CELLS, N_COLOURS, SIDE
+from crowdplatform.core.grid import MAX_PER_COLOUR as MAX_BLOCKS_PER_COLOUR
+
+__all__ = ["COLOURS", "MAX_BLOCKS_PER_COLOUR", "N_CELLS", "N_COLOURS", "SIDE"]
 
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]

@@ -8,7 +8,7 @@ from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
 from crowdplatform.core.api import RejectUnknownFields
-from robots.imitation._grids import COLOURS
+from crowdplatform.core.grid import COLOURS
 from robots.learning.models import GoalModelVersion
 
 _CELL = {"type": "integer", "minimum": 0, "maximum": 4}

@@ -27,7 +27,8 @@ from django.db import DatabaseError, IntegrityError, transaction
 from django.db.models import Max
 from django.utils import timezone
 
-from robots.imitation._grids import COLOURS
+from crowdplatform.celery import app as celery_app
+from crowdplatform.core.grid import COLOURS
 from robots.imitation.goal_model import parse_missing
 from robots.imitation.search import SCORES, difficulty, rank, visual_distance
 from robots.learning import selectors
@@ -135,11 +136,9 @@ def goal_model_training_request(
         synthetic=synthetic,
         requested_by=requested_by if getattr(requested_by, "pk", None) else None,
     )
-    from robots.learning.tasks import goal_model_train_task
-
     hard = train_time_limit()
     transaction.on_commit(
-        lambda: goal_model_train_task.apply_async(
+        lambda: celery_app.signature("learning.train_goal_model").apply_async(
             kwargs={"version_id": version.pk}, time_limit=hard, soft_time_limit=max(1, hard - 30)
         )
     )

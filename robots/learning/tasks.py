@@ -14,6 +14,7 @@ from robots.learning import services
 
 
 @shared_task(
+    name="learning.train_goal_model",
     bind=True,
     acks_late=True,
     autoretry_for=(OperationalError, InterfaceError),

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.imitation._grids import COLOURS
+from crowdplatform.core.grid import COLOURS
 from robots.imitation.goal_model import GoalModel
 
 #: A goal model needs demonstrations of at least this many classes (otherwise the class

@@ -8,7 +8,7 @@ export const N_CELLS = SIDE * SIDE;
 export const MAX_PER_COLOUR = 15;
 export const COLOURS = ["red", "yellow", "green", "blue"];
 export const NAMES = ["empty", ...COLOURS];
-// Keep in step with COLOUR_HEX in hits/kinds/build.py.
+// The same values as crowdplatform/core/grid.py (tests/core/test_grid_constants.py checks).
 export const COLOUR_HEX = { 1: "#d64541", 2: "#f2c230", 3: "#3a9d5d", 4: "#3b6fd6" };
 
 export function emptyGrid() {

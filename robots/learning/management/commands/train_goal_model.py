@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from django.core.management.base import BaseCommand, CommandError
 
-from robots.imitation._grids import COLOURS
+from crowdplatform.core.grid import COLOURS
 from robots.learning import selectors, services
 from robots.learning.models import GoalModelVersion
 
