@@ -49,14 +49,18 @@ the last block has settled (so knocks by later blocks count).
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import mujoco
-import numpy as np
-from numpy.typing import NDArray
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # headless: offscreen OpenGL through EGL (Mesa on a CPU)
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
 
 __all__ = [
     "BLOCK_HEIGHT",
@@ -217,7 +221,7 @@ def scene_xml(supply: int = MAX_PER_COLOUR, *, timestep: float = 0.002, sleep: b
   <visual>
     <global offwidth="1280" offheight="960"/>
     <quality shadowsize="1024"/>
-    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
   </visual>
   <asset>
     <mesh name="block" vertex="{_block_vertices()}"/>
@@ -229,13 +233,14 @@ def scene_xml(supply: int = MAX_PER_COLOUR, *, timestep: float = 0.002, sleep: b
       solref="0.004 1"/></default>
   </default>
   <worldbody>
-    <light pos="0 -0.2 1.5" dir="0 0.15 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
-    <camera name="overview" pos="0 -0.62 0.78" xyaxes="1 0 0 0 0.78 0.62"/>
+    <light pos="0 -0.2 1.5" dir="0 0.15 -1" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"
+      castshadow="false"/>
+    <camera name="overview" pos="0 -0.8 0.9" xyaxes="1 0 0 0 0.748 0.664" fovy="48"/>
     <camera name="top" pos="0 0 0.95" xyaxes="1 0 0 0 1 0" fovy="33"/>
     <geom name="table" type="plane" size="0.8 0.5 0.01" rgba="0.72 0.62 0.48 1"
       friction="0.35 0.005 0.0001"/>
     <geom class="vis" type="box" size="{_GRID_HALF:.4f} {_GRID_HALF:.4f} 0.0001"
-      pos="0 0 0.0001" rgba="0.93 0.93 0.9 1"/>
+      pos="0 0 0.0001" rgba="0.8 0.8 0.78 1"/>
     {"".join(lines)}
     <geom class="vis" type="cylinder" size="0.035 0.0003" pos="{fx} {fy} 0.0003"
       rgba="0.3 0.3 0.3 1"/>
@@ -597,6 +602,13 @@ class BlockArm:
         result.upright = bool(result.tilt_deg < self.max_tilt_deg and on_table)
         result.success = bool(result.upright and result.displacement <= self.tolerance)
 
+    def home(self) -> None:
+        """Park the gripper over the dispenser (off the grid, out of the cameras' way) and let
+        the table come to rest."""
+        fx, fy = _DISPENSER
+        self._move((fx, fy, _TRAVEL_BOTTOM + BLOCK_HEIGHT), yaw=0.0)
+        self._settle()
+
     def evaluate(self) -> list[BlockResult]:
         """Refresh every placed block's final pose and success; results in placement order."""
         for cell, i in self.placed.items():
@@ -625,9 +637,7 @@ class BlockArm:
         self.reset(seed)
         for cell in build_order(g):
             self.place(cell, int(g[cell]))
-        fx, fy = _DISPENSER
-        self._move((fx, fy, _TRAVEL_BOTTOM + BLOCK_HEIGHT), yaw=0.0)
-        self._settle()
+        self.home()
         blocks = self.evaluate()
         disp = np.array([b.displacement for b in blocks], dtype=np.float64)
         built = self.grid_from_state()
