@@ -51,7 +51,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -708,9 +708,56 @@ class BlockArm:
         self.close()
 
 
-def _cells(pairs: Iterable[tuple[int, int]]) -> IntArray:
-    """(cell, colour) pairs -> an (81,) grid (a small helper for scripts and tests)."""
-    g = np.zeros(SIDE * SIDE, dtype=np.int64)
-    for cell, colour in pairs:
-        g[cell] = colour
-    return g
+def learned_difficulty_experiment(
+    n_builds: int = 120, *, seed: int = 0, test_fraction: float = 0.4
+) -> dict[str, Any]:
+    """Build ``n_builds`` synthetic crowd demonstrations, then compare the learned
+    difficulty with the paper's d on the held-out builds
+    (:func:`robots.sim.difficulty.evaluate_outcomes`).
+
+    Returns that comparison plus ``builds``, ``wall_time`` and ``mean_blocks``.
+    """
+    from robots.imitation.synthetic import make_demonstrations
+    from robots.sim.difficulty import evaluate_outcomes
+
+    grids, _, _ = make_demonstrations(max(1, -(-n_builds // 9)), random_state=seed)
+    per_colour = np.stack([np.bincount(g, minlength=5)[1:] for g in grids]).max(axis=1)
+    grids = grids[per_colour <= MAX_PER_COLOUR][:n_builds]
+    arm = BlockArm(seed=seed)
+    wall0 = time.perf_counter()
+    failed = [int(not arm.build(g, seed=seed * 100_003 + k).success) for k, g in enumerate(grids)]
+    out = evaluate_outcomes(grids, failed, test_fraction=test_fraction, random_state=seed)
+    out.pop("test_indices")
+    out.update(
+        builds=len(failed),
+        wall_time=time.perf_counter() - wall0,
+        mean_blocks=float((grids > 0).sum(axis=1).mean()),
+    )
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m robots.sim.arm [--builds N] [--seed S] [--render out.png]``: build N
+    synthetic crowd models, print learned vs hand-set difficulty on held-out builds (JSON)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--builds", type=int, default=120)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--render", help="also write a PNG of a built 3 x 3 model here")
+    args = parser.parse_args(argv)
+    report = learned_difficulty_experiment(args.builds, seed=args.seed)
+    report.pop("model")
+    print(json.dumps(report, indent=2))
+    if args.render:
+        from PIL import Image  # a project dependency; only this command needs it
+
+        with BlockArm(seed=args.seed) as arm:
+            g = np.zeros((SIDE, SIDE), dtype=np.int64)
+            g[3:6, 3:6] = [[1, 2, 1], [3, 4, 3], [1, 2, 1]]
+            arm.build(g)
+            Image.fromarray(arm.render(640, 480)).save(args.render)
+
+
+if __name__ == "__main__":
+    main()

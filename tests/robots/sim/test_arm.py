@@ -175,3 +175,13 @@ def test_render_shows_the_placed_blocks_in_their_colours(arm, renderer_available
     # before the placements the same spots showed the bare (grey-white) grid
     for before in (patch(empty, 40), patch(empty, 42), bare):
         assert before.max() - before.min() < 40
+
+
+def test_build_outcomes_feed_the_difficulty_comparison():
+    from robots.sim.arm import learned_difficulty_experiment
+
+    report = learned_difficulty_experiment(4, seed=2, test_fraction=0.5)
+    json.dumps(report)
+    assert report["builds"] == 4 and report["n_test"] == 2
+    assert set(report["learned"]) == {"log_loss", "auc"}
+    assert report["mean_blocks"] > 0

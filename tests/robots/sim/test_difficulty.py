@@ -46,11 +46,22 @@ def reference_features(grid):
         return max(abs(r - 4), abs(c - 4)) / 4
 
     n = len(filled)
-    ab = [(p, q) for p in filled for q in filled if p < q and abs(p[0] - q[0]) + abs(p[1] - q[1]) == 1]
-    diag = [(p, q) for p in filled for q in filled if p < q and abs(p[0] - q[0]) == abs(p[1] - q[1]) == 1]
-    nb = {p: sum((p[0] + dr, p[1] + dc) in filled for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0))) for p in filled}
+    ab = [
+        (p, q) for p in filled for q in filled if p < q and abs(p[0] - q[0]) + abs(p[1] - q[1]) == 1
+    ]
+    diag = [
+        (p, q)
+        for p in filled
+        for q in filled
+        if p < q and abs(p[0] - q[0]) == abs(p[1] - q[1]) == 1
+    ]
+    nb = {
+        p: sum((p[0] + dr, p[1] + dc) in filled for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)))
+        for p in filled
+    }
     sandwiched = sum(
-        ((r, c - 1) in filled and (r, c + 1) in filled) or ((r - 1, c) in filled and (r + 1, c) in filled)
+        ((r, c - 1) in filled and (r, c + 1) in filled)
+        or ((r - 1, c) in filled and (r + 1, c) in filled)
         for r, c in filled
     )
     seen, comps = set(), 0
@@ -107,8 +118,10 @@ def test_features_match_a_cell_by_cell_reference():
 def test_hand_set_difficulty_is_the_imitation_search_score():
     grids = random_models(np.random.default_rng(1), 10)
     assert hand_set_difficulty is search.difficulty
-    np.testing.assert_allclose(grid_features(grids)[:, FEATURES.index("mean_boundary")],
-                               (hand_set_difficulty(grids, w_n=0, w_b=1)))
+    np.testing.assert_allclose(
+        grid_features(grids)[:, FEATURES.index("mean_boundary")],
+        (hand_set_difficulty(grids, w_n=0, w_b=1)),
+    )
 
 
 def reference_auc(y, s):
