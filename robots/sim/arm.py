@@ -37,6 +37,10 @@ that; MuJoCo's contacts decide. A small overlap lands on the chamfers, whose sla
 contact pushes the neighbour sideways (a *knock*, which can also tip it); a large one
 lands the block on the neighbour's top, the gripper feels the stall (the held block lags
 its target by more than ``stall``) and lets go, and the block falls off the edge.
+Friction is that of smooth plastic (0.3 block on block, 0.35 block on table), so a small
+push slides a neighbour by about the overlap; pushed harder or higher, tall blocks tip.
+Bodies at rest sleep (MuJoCo's island sleeping) and wake on contact, so a step costs
+little however many blocks stand still.
 
 Outcome
 -------

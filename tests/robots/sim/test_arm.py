@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (before mujoco is imported)
-mujoco = pytest.importorskip("mujoco", reason="mujoco is not installed")
+try:
+    import mujoco  # noqa: F401
+except Exception as exc:  # not installed, or MUJOCO_GL names a backend this machine lacks
+    pytest.skip(f"mujoco unavailable: {type(exc).__name__}: {exc}", allow_module_level=True)
 
 from robots.sim.arm import (  # noqa: E402
     CELL,
