@@ -713,13 +713,14 @@ class BlockArm:
 
 
 def learned_difficulty_experiment(
-    n_builds: int = 120, *, seed: int = 0, test_fraction: float = 0.4
+    n_builds: int = 120, *, seed: int = 0, test_fraction: float = 0.4, n_splits: int = 1
 ) -> dict[str, Any]:
     """Build ``n_builds`` synthetic crowd demonstrations, then compare the learned
     difficulty with the paper's d on the held-out builds
     (:func:`robots.sim.difficulty.evaluate_outcomes`).
 
-    Returns that comparison plus ``builds``, ``wall_time`` and ``mean_blocks``.
+    Returns that comparison (averaged over ``n_splits`` random splits when > 1) plus
+    ``builds``, ``wall_time`` and ``mean_blocks``.
     """
     from robots.imitation.synthetic import make_demonstrations
     from robots.sim.difficulty import evaluate_outcomes
@@ -730,8 +731,10 @@ def learned_difficulty_experiment(
     arm = BlockArm(seed=seed)
     wall0 = time.perf_counter()
     failed = [int(not arm.build(g, seed=seed * 100_003 + k).success) for k, g in enumerate(grids)]
-    out = evaluate_outcomes(grids, failed, test_fraction=test_fraction, random_state=seed)
-    out.pop("test_indices")
+    out = evaluate_outcomes(
+        grids, failed, test_fraction=test_fraction, n_splits=n_splits, random_state=seed
+    )
+    out.pop("test_indices", None)
     out.update(
         builds=len(failed),
         wall_time=time.perf_counter() - wall0,
@@ -741,17 +744,20 @@ def learned_difficulty_experiment(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m robots.sim.arm [--builds N] [--seed S] [--render out.png]``: build N
-    synthetic crowd models, print learned vs hand-set difficulty on held-out builds (JSON)."""
+    """``python -m robots.sim.arm [--builds N] [--seed S] [--splits K] [--render out.png]``:
+    build N synthetic crowd models, print learned vs hand-set difficulty on held-out builds
+    (JSON, metrics averaged over K random splits)."""
     import argparse
 
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--builds", type=int, default=120)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--splits", type=int, default=20, help="random train/test splits")
     parser.add_argument("--render", help="also write a PNG of a built 3 x 3 model here")
     args = parser.parse_args(argv)
-    report = learned_difficulty_experiment(args.builds, seed=args.seed)
+    report = learned_difficulty_experiment(args.builds, seed=args.seed, n_splits=args.splits)
     report.pop("model")
+    report.pop("splits", None)
     print(json.dumps(report, indent=2))
     if args.render:
         from PIL import Image  # a project dependency; only this command needs it

@@ -483,20 +483,60 @@ def evaluate_outcomes(
     failed: Any,
     *,
     test_fraction: float = 0.3,
+    n_splits: int = 1,
     random_state: int | None = 0,
     alpha: float = 1.0,
     w_n: float = 0.5,
     w_b: float = 0.5,
 ) -> dict[str, Any]:
-    """:func:`compare_difficulty` on one random train/test split of builds ``grids`` (N, 81)
-    with outcomes ``failed`` (N,); adds ``test_indices``."""
+    """:func:`compare_difficulty` on random train/test splits of builds ``grids`` (N, 81)
+    with outcomes ``failed`` (N,).
+
+    With ``n_splits == 1`` this is that split's comparison plus ``test_indices``. With more
+    splits, ``learned``, ``hand_set`` and ``constant`` hold each metric's mean over the
+    splits (NaN AUCs of single-outcome test sets skipped), ``winner`` is decided on those
+    means, ``splits`` lists every split's scores, and ``model`` is fitted on all builds
+    (the one a robot would use).
+    """
     g = np.asarray(grids)
     y = np.asarray(failed)
-    if g.shape[0] != y.shape[0] or not 0 < test_fraction < 1:
-        raise ValueError("one outcome per grid and 0 < test_fraction < 1")
-    order = np.random.default_rng(random_state).permutation(g.shape[0])
+    if g.shape[0] != y.shape[0] or not 0 < test_fraction < 1 or n_splits < 1:
+        raise ValueError("one outcome per grid, 0 < test_fraction < 1 and n_splits >= 1")
+    rng = np.random.default_rng(random_state)
     n_test = max(1, int(round(test_fraction * g.shape[0])))
-    test, train = order[:n_test], order[n_test:]
-    out = compare_difficulty(g[train], y[train], g[test], y[test], alpha=alpha, w_n=w_n, w_b=w_b)
-    out["test_indices"] = sorted(int(i) for i in test)
-    return out
+    runs = []
+    for _ in range(n_splits):
+        order = rng.permutation(g.shape[0])
+        test, train = order[:n_test], order[n_test:]
+        out = compare_difficulty(
+            g[train], y[train], g[test], y[test], alpha=alpha, w_n=w_n, w_b=w_b
+        )
+        out["test_indices"] = sorted(int(i) for i in test)
+        runs.append(out)
+    if n_splits == 1:
+        return runs[0]
+    names = ("learned", "hand_set", "constant")
+    mean = {
+        name: {m: float(np.nanmean([r[name][m] for r in runs])) for m in ("log_loss", "auc")}
+        for name in names
+    }
+    learned, hand = mean["learned"], mean["hand_set"]
+    full = LearnedDifficulty(alpha).fit(g, y)
+    return {
+        "n_splits": n_splits,
+        "n_train": runs[0]["n_train"],
+        "n_test": runs[0]["n_test"],
+        "failure_rate": float(y.mean()),
+        **mean,
+        "winner": {
+            "log_loss": "learned" if learned["log_loss"] < hand["log_loss"] else "hand_set",
+            "auc": "learned"
+            if learned["auc"] > hand["auc"]
+            else "hand_set"
+            if hand["auc"] > learned["auc"]
+            else "tie",
+        },
+        "splits": [{name: r[name] for name in names} for r in runs],
+        "coefficients": dict(zip(full.features, full.model_.coef_.tolist(), strict=True)),
+        "model": full.to_dict(),
+    }

@@ -203,6 +203,15 @@ def test_comparison_prefers_the_learned_model_when_abutting_blocks_cause_failure
     assert report["learned"]["auc"] > report["hand_set"]["auc"]
     assert report["learned"]["log_loss"] < report["constant"]["log_loss"]
     assert report["winner"] == {"log_loss": "learned", "auc": "learned"}
+    averaged = evaluate_outcomes(grids, failed, n_splits=4, random_state=1)
+    json.dumps(averaged)
+    assert len(averaged["splits"]) == 4
+    assert averaged["learned"]["auc"] == pytest.approx(
+        np.mean([s["learned"]["auc"] for s in averaged["splits"]])
+    )
+    assert averaged["winner"]["auc"] == "learned"
+    refit = LearnedDifficulty.from_dict(averaged["model"])  # fitted on all 600 builds
+    assert roc_auc(failed, refit.difficulty(grids)) > 0.7
 
 
 def test_comparison_when_the_hand_set_score_is_the_truth():
