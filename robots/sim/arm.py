@@ -48,6 +48,9 @@ A block succeeds when its final centre is within ``tolerance`` (default 8 mm) of
 cell centre, its tilt is under ``max_tilt_deg`` (default 10 deg) and it stands on the
 table (not on another block); a model succeeds when all its blocks do, measured after
 the last block has settled (so knocks by later blocks count).
+
+Rendering is offscreen (:meth:`BlockArm.render`); with no ``DISPLAY`` and ``MUJOCO_GL``
+unset, importing this module sets ``MUJOCO_GL=egl`` (Mesa renders on the CPU).
 """
 
 from __future__ import annotations
