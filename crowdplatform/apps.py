@@ -11,3 +11,4 @@ class CoreConfig(AppConfig):
     def ready(self) -> None:
         # Make the Celery app current so @shared_task binds to it in web processes too.
         from crowdplatform.celery import app  # noqa: F401
+        from crowdplatform.core import checks  # noqa: F401  (registers the settings check)

@@ -127,6 +127,17 @@ APP_SETTINGS: list[Setting] = [
         group="Requests and API",
     ),
     Setting(
+        "TRUSTED_PROXY_COUNT",
+        int,
+        0,
+        "Proxies in front of the app that append to X-Forwarded-For (the client address for "
+        "log-in protection is the one the outermost trusted proxy saw); 0: REMOTE_ADDR.",
+        env="TRUSTED_PROXY_COUNT",
+        minimum=0,
+        maximum=5,
+        group="Requests and API",
+    ),
+    Setting(
         "LOGIN_FAILURE_WINDOW",
         int,
         900,
@@ -136,6 +147,16 @@ APP_SETTINGS: list[Setting] = [
         group="Requests and API",
     ),
     # images
+    Setting(
+        "SERVE_MEDIA",
+        bool,
+        not PRODUCTION,
+        "Django itself serves uploaded media under /media/ (in production a proxy or a "
+        "storage service should).",
+        env="SERVE_MEDIA",
+        group="Images",
+        default_doc="on in development, off in production",
+    ),
     Setting(
         "MEDIA_MAX_IMAGE_BYTES",
         int,
@@ -197,9 +218,10 @@ APP_SETTINGS: list[Setting] = [
         "WEBHOOK_ALLOW_PRIVATE_HOSTS",
         bool,
         not PRODUCTION,
-        "Allow callback URLs on private addresses (default: on in development only).",
+        "Allow callback URLs on private addresses.",
         env="WEBHOOK_ALLOW_PRIVATE_HOSTS",
         group="Webhooks",
+        default_doc="on in development, off in production",
     ),
     # labels
     Setting(
@@ -430,6 +452,7 @@ INSTALLED_APPS = [
     "rest_framework",
     "drf_spectacular",
     "drf_spectacular_sidecar",
+    "axes",
     "crowdplatform",
     "crowdplatform.accounts",
     "crowdplatform.media",
@@ -450,6 +473,7 @@ MIDDLEWARE = [
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
     "crowdplatform.middleware.ApiJsonErrorsMiddleware",
+    "axes.middleware.AxesMiddleware",
 ]
 
 ROOT_URLCONF = "crowdplatform.urls"
@@ -492,6 +516,18 @@ AUTH_PASSWORD_VALIDATORS = [
     {"NAME": "django.contrib.auth.password_validation.CommonPasswordValidator"},
     {"NAME": "django.contrib.auth.password_validation.NumericPasswordValidator"},
 ]
+# Log-in protection (django-axes, see crowdplatform.accounts.lockout).
+AUTHENTICATION_BACKENDS = [
+    "crowdplatform.accounts.lockout.LoginProtectionBackend",
+    "django.contrib.auth.backends.ModelBackend",
+]
+AXES_FAILURE_LIMIT = "crowdplatform.accounts.lockout.failure_limit"
+AXES_COOLOFF_TIME = "crowdplatform.accounts.lockout.cool_off"
+AXES_LOCKOUT_PARAMETERS = [["username", "ip_address"]]
+AXES_RESET_ON_SUCCESS = True
+AXES_LOCKOUT_CALLABLE = "crowdplatform.accounts.lockout.locked_out"
+AXES_CLIENT_IP_CALLABLE = "crowdplatform.accounts.lockout.client_address"
+AXES_VERBOSE = False
 LOGIN_URL = "login"
 LOGIN_REDIRECT_URL = "home"
 LOGOUT_REDIRECT_URL = "home"
@@ -506,8 +542,7 @@ STATIC_ROOT = Path(os.environ.get("STATIC_ROOT", VAR_DIR / "staticfiles"))
 STATICFILES_DIRS = [BASE_DIR / "static"]
 MEDIA_URL = "media/"
 MEDIA_ROOT = Path(os.environ.get("MEDIA_ROOT", VAR_DIR / "media"))
-# Uploaded media (label images, atlases) are served by Django itself unless a proxy does it.
-SERVE_MEDIA = env_bool("SERVE_MEDIA", True)
+# SERVE_MEDIA (declared above): Django serves uploads in development only by default.
 STORAGES = {
     "default": {"BACKEND": "django.core.files.storage.FileSystemStorage"},
     "staticfiles": {
@@ -522,6 +557,12 @@ DATA_UPLOAD_MAX_MEMORY_SIZE = 12 * 1024 * 1024
 
 # Cache and Celery: Redis when REDIS_URL is set, otherwise in-process.
 REDIS_URL = os.environ.get("REDIS_URL", "")
+if PRODUCTION and not REDIS_URL:
+    raise ImproperlyConfigured(
+        "REDIS_URL is not set: production needs Redis (the Celery broker, a cache and "
+        "throttles shared by every process); eager tasks and a per-process cache are for "
+        "development only."
+    )
 if REDIS_URL:
     CACHES = {
         "default": {

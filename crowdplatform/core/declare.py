@@ -35,6 +35,7 @@ class Setting:
     choices: tuple[str, ...] | None = None
     nullable: bool = False
     group: str = "general"
+    default_doc: str | None = None
     validate: Callable[[Any], str | None] | None = field(default=None, compare=False)
 
     def parse(self, raw: str) -> Any:
@@ -109,7 +110,7 @@ def markdown_table(declared: Iterable[Setting]) -> str:
             bounds.append(" / ".join(s.choices))
         kind = s.kind.__name__ + (f" ({', '.join(bounds)})" if bounds else "")
         default = ",".join(s.default) if isinstance(s.default, list | tuple) else s.default
-        lines.append(
-            f"| `{s.name}` | {f'`{s.env}`' if s.env else '—'} | {kind} | `{default}` | {s.doc} |"
-        )
+        shown = s.default_doc if s.default_doc is not None else f"`{default}`"
+        env = f"`{s.env}`" if s.env else "—"
+        lines.append(f"| `{s.name}` | {env} | {kind} | {shown} | {s.doc} |")
     return "\n".join(lines).lstrip("\n") + "\n"

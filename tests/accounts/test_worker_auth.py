@@ -107,10 +107,12 @@ def test_repeated_failed_logins_are_refused_even_with_the_right_password(
 ):
     settings.LOGIN_FAILURE_LIMIT = 3
     browser = Client()
-    for _ in range(3):
+    for _ in range(2):
         response = browser.post(url, {"username": worker.username, "password": "wrong"})
         assert "Too many failed" not in response.content.decode()
+    browser.post(url, {"username": worker.username, "password": "wrong"})  # the third locks
     response = browser.post(url, {"username": worker.username, "password": password})
+    assert response.status_code == 429
     assert "Too many failed log-ins" in response.content.decode()
     assert not response.wsgi_request.user.is_authenticated
     # Another account from the same address is not affected.
@@ -131,3 +133,34 @@ def test_a_successful_login_clears_the_failure_count(settings, worker, password)
         reverse("login"), {"username": worker.username, "password": password}, follow=True
     )
     assert response.context["user"].is_authenticated
+
+
+@pytest.mark.parametrize("url", ["/accounts/login/", "/admin/login/"])
+def test_behind_the_proxy_an_attacker_cannot_lock_the_owner_out(settings, worker, password, url):
+    """Behind the TLS proxy every request comes from the proxy's address; the client's is
+    the last one the proxy appended to X-Forwarded-For. An attacker guessing at alice's
+    password from elsewhere locks only themselves out."""
+    settings.LOGIN_FAILURE_LIMIT = 3
+    settings.TRUSTED_PROXY_COUNT = 1
+    if url.startswith("/admin/"):
+        worker.is_staff = True  # the admin's log-in is for staff
+        worker.save(update_fields=["is_staff"])
+    proxy = {"REMOTE_ADDR": "10.0.0.2"}
+    # the attacker also claims to be alice's address: only the entry the proxy added counts
+    attacker = Client(HTTP_X_FORWARDED_FOR="198.51.100.7, 203.0.113.9", **proxy)
+    for _ in range(5):
+        attacker.post(url, {"username": worker.username, "password": "guess"})
+    refused = attacker.post(url, {"username": worker.username, "password": password})
+    assert refused.status_code == 429
+    owner = Client(HTTP_X_FORWARDED_FOR="198.51.100.7", **proxy)
+    response = owner.post(url, {"username": worker.username, "password": password})
+    assert response.status_code == 302, response.content.decode()[:300]
+
+
+def test_failures_are_counted_in_the_database_for_every_process(settings, worker):
+    from axes.models import AccessAttempt
+
+    settings.LOGIN_FAILURE_LIMIT = 5
+    Client().post("/accounts/login/", {"username": worker.username, "password": "wrong"})
+    attempt = AccessAttempt.objects.get(username=worker.username)
+    assert attempt.failures_since_start == 1

@@ -10,9 +10,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_django(env_overrides: dict[str, str], *args: str) -> subprocess.CompletedProcess:
+REDIS = os.environ.get("REDIS_URL") or "redis://127.0.0.1:6379/15"
+
+
+def run_django(env_overrides: dict[str, str | None], *args: str) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DJANGO_")}
+    if env_overrides.get("DJANGO_ENV") == "production":
+        env.setdefault("REDIS_URL", REDIS)  # connects lazily: check needs no server
     env.update(env_overrides)
+    for name in [k for k, v in env.items() if v is None]:
+        del env[name]
     return subprocess.run(
         [sys.executable, "manage.py", *args],
         cwd=ROOT,
@@ -75,3 +82,39 @@ def test_production_refuses_the_example_secret_key():
     )
     assert result.returncode != 0
     assert ".env.example value" in result.stderr
+
+
+def test_production_refuses_to_start_without_redis():
+    result = run_django(
+        {
+            "DJANGO_ENV": "production",
+            "DJANGO_SECRET_KEY": "test-" + "k9Xw2Lq7Zr" * 6,
+            "DJANGO_ALLOWED_HOSTS": "crowd.example.org",
+            "REDIS_URL": None,
+        },
+        "check",
+    )
+    assert result.returncode != 0
+    assert "REDIS_URL is not set" in result.stderr
+
+
+def test_production_does_not_serve_media_unless_told_to():
+    code = "import crowdplatform.settings as s; print(s.SERVE_MEDIA)"
+    base = {
+        "DJANGO_ENV": "production",
+        "DJANGO_SECRET_KEY": "test-" + "k9Xw2Lq7Zr" * 6,
+        "DJANGO_ALLOWED_HOSTS": "a.org",
+        "REDIS_URL": REDIS,
+    }
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("DJANGO_", "SERVE_"))}
+    off = subprocess.run(
+        [sys.executable, "-c", code], env={**env, **base}, capture_output=True, text=True, cwd=ROOT
+    )
+    on = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**env, **base, "SERVE_MEDIA": "1"},
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert (off.stdout.strip(), on.stdout.strip()) == ("False", "True"), off.stderr + on.stderr
