@@ -13,16 +13,29 @@ rows r and columns c (0-based inside the window, row-major), so the top-left cel
 Windows never leave the grid (no padding). Pattern 0 (no colour-k cell in the window) is
 counted like any other, so for every colour the 2 x 2 counts sum to 64 and the 3 x 3 counts
 to 49.
+
+Two representations
+-------------------
+* dense, :func:`extract_features`: ``(N, 4, 529)`` ``uint8`` counts (every count is at most
+  81, so ``uint8`` is exact; 2116 bytes per grid instead of 16928 as ``int64``);
+* sparse, :func:`feature_indices`: per grid and colour the feature index of each of the
+  ``64 + 49 = 113`` windows plus the colour's cell count. The dense row is
+  ``bincount(indices, minlength=529)`` with the cell count added at index 0; the goal model
+  trains from this form without ever building the dense array.
+
+Both are computed in chunks of rows, so the temporaries stay in cache and the memory on top
+of the result is bounded whatever N is.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from robots.imitation._grids import N_COLOURS, SIDE, IntArray, as_grids
+from robots.imitation._grids import N_CELLS, N_COLOURS, SIDE, as_grids
 
 #: Window sizes of the shape detectors.
 WINDOW_SIZES = (1, 2, 3)
@@ -30,28 +43,110 @@ WINDOW_SIZES = (1, 2, 3)
 WINDOW_OFFSETS = {1: 0, 2: 1, 3: 17}
 #: Features per colour (M in seed 000).
 N_FEATURES = 1 + 2**4 + 2**9
+#: Windows per colour and grid: 8 x 8 of size 2 and 7 x 7 of size 3.
+N_WINDOWS = (SIDE - 1) ** 2 + (SIDE - 2) ** 2
+#: Rows per chunk: small enough that a chunk's temporaries stay in the CPU cache.
+CHUNK_ROWS = 256
 
-__all__ = ["N_FEATURES", "WINDOW_OFFSETS", "WINDOW_SIZES", "extract_features", "feature_name"]
+__all__ = [
+    "CHUNK_ROWS",
+    "N_FEATURES",
+    "N_WINDOWS",
+    "WINDOW_OFFSETS",
+    "WINDOW_SIZES",
+    "extract_features",
+    "feature_indices",
+    "feature_name",
+    "grids_uint8",
+]
+
+Uint8Array = NDArray[np.uint8]
+Uint16Array = NDArray[np.uint16]
+
+_COLOUR_CODES = np.arange(1, N_COLOURS + 1, dtype=np.uint8).reshape(1, N_COLOURS, 1, 1)
+_N2 = (SIDE - 1) ** 2
 
 
-def _pattern_codes(onehot: NDArray[np.uint16], n: int) -> NDArray[np.uint16]:
-    """Pattern code of every n x n window, shape ``(N, 4, 10 - n, 10 - n)``.
+def grids_uint8(grids: Any) -> Uint8Array:
+    """Validate grids (see :func:`robots.imitation._grids.as_grids`) as ``(N, 81)`` uint8.
 
-    Separable: first the code of every n-wide row segment (bit j for column j), then n
-    stacked segments (row i shifted by i * n bits). Each step is a whole-array shifted add;
-    the only Python loops run over the n - 1 extra columns and rows of the window.
+    A C-contiguous ``uint8`` array of the right shape is checked and returned without a copy.
     """
-    p = SIDE - n + 1
-    rows = onehot[..., 0:p].copy()
-    for j in range(1, n):
-        rows += onehot[..., j : j + p] << j
-    codes = rows[:, :, 0:p, :].copy()
-    for i in range(1, n):
-        codes += rows[:, :, i : i + p, :] << (i * n)
-    return codes
+    if isinstance(grids, np.ndarray) and grids.dtype == np.uint8:
+        shape = grids.shape
+        if (grids.ndim == 2 and shape[1] == N_CELLS) or (
+            grids.ndim == 3 and shape[1:] == (SIDE, SIDE)
+        ):
+            flat = grids.reshape(shape[0], N_CELLS)
+        elif shape in ((N_CELLS,), (SIDE, SIDE)):
+            flat = grids.reshape(1, N_CELLS)
+        else:
+            return as_grids(grids).astype(np.uint8)  # raises the shape error
+        if flat.size and int(flat.max()) > N_COLOURS:
+            raise ValueError(
+                "cell codes must lie in 0..4 (0 empty, 1 red, 2 yellow, 3 green, 4 blue)"
+            )
+        return np.ascontiguousarray(flat)
+    return as_grids(grids).astype(np.uint8)
 
 
-def extract_features(grids: Any) -> IntArray:
+def _windows(g: Uint8Array) -> tuple[Uint8Array, Uint16Array]:
+    """Cell counts ``(n, 4)`` and window feature indices ``(n, 4, 113)`` of uint8 grids.
+
+    Separable codes: first the code of every n-wide row segment (bit j for column j), then n
+    stacked segments (row i shifted by i * n bits); whole-array shifted adds only.
+    """
+    m = g.shape[0]
+    onehot = (g.reshape(m, 1, SIDE, SIDE) == _COLOUR_CODES).view(np.uint8)  # (m, 4, 9, 9)
+    out = np.empty((m, N_COLOURS, N_WINDOWS), dtype=np.uint16)
+    rows2 = onehot[..., 0:8] + (onehot[..., 1:9] << 1)
+    codes2 = out[:, :, :_N2].reshape(m, N_COLOURS, SIDE - 1, SIDE - 1)
+    np.add(rows2[:, :, 0:8], rows2[:, :, 1:9] << 2, out=codes2, dtype=np.uint16)
+    codes2 += WINDOW_OFFSETS[2]
+    rows3 = (onehot[..., 0:7] + (onehot[..., 1:8] << 1) + (onehot[..., 2:9] << 2)).astype(np.uint16)
+    codes3 = out[:, :, _N2:].reshape(m, N_COLOURS, SIDE - 2, SIDE - 2)
+    np.add(rows3[:, :, 0:7], rows3[:, :, 1:8] << 3, out=codes3)
+    codes3 += rows3[:, :, 2:9] << 6
+    codes3 += WINDOW_OFFSETS[3]
+    cells: Uint8Array = onehot.reshape(m, N_COLOURS, N_CELLS).sum(axis=2, dtype=np.uint8)
+    return cells, out
+
+
+def iter_windows(
+    grids: Uint8Array, chunk_rows: int = CHUNK_ROWS
+) -> Iterator[tuple[int, Uint8Array, Uint16Array]]:
+    """Yield ``(start, cells, indices)`` for consecutive chunks of validated uint8 grids."""
+    for start in range(0, grids.shape[0], chunk_rows):
+        cells, indices = _windows(grids[start : start + chunk_rows])
+        yield start, cells, indices
+
+
+def feature_indices(grids: Any) -> tuple[Uint16Array, Uint8Array]:
+    """The sparse form of the features: each window's feature index and the cell counts.
+
+    Parameters
+    ----------
+    grids : array-like of int, shape (N, 81)
+        Row-major 9 x 9 grids (also (81,), (N, 9, 9) or (9, 9)).
+
+    Returns
+    -------
+    indices : ndarray of uint16, shape (N, 4, 113)
+        ``indices[i, k, w]`` in 1..528: the feature (2 x 2 windows first, 64 of them, then
+        the 49 3 x 3 windows, each row-major by position) that window w of colour k shows.
+    cells : ndarray of uint8, shape (N, 4)
+        Number of cells of each colour (feature 0).
+    """
+    g = grids_uint8(grids)
+    indices = np.empty((g.shape[0], N_COLOURS, N_WINDOWS), dtype=np.uint16)
+    cells = np.empty((g.shape[0], N_COLOURS), dtype=np.uint8)
+    for start, c, idx in iter_windows(g):
+        indices[start : start + idx.shape[0]] = idx
+        cells[start : start + c.shape[0]] = c
+    return indices, cells
+
+
+def extract_features(grids: Any) -> Uint8Array:
     """Count the colour-wise 1 x 1, 2 x 2 and 3 x 3 shape detectors of each grid.
 
     Parameters
@@ -62,32 +157,30 @@ def extract_features(grids: Any) -> IntArray:
 
     Returns
     -------
-    features : ndarray of int64, shape (N, 4, 529)
+    features : ndarray of uint8, shape (N, 4, 529)
         ``features[i, k]`` is the feature vector f_k of colour k (0 red .. 3 blue) of grid
-        i; see the module docstring for the layout.
+        i; see the module docstring for the layout. Counts never exceed 81, so ``uint8``
+        is exact; cast before arithmetic that could overflow (sums are upcast by numpy).
 
     Raises
     ------
     ValueError
         If the grids have the wrong shape or hold a code outside 0..4.
     """
-    g = as_grids(grids).reshape(-1, SIDE, SIDE)
+    g = grids_uint8(grids)
     n_grids = g.shape[0]
-    colours = np.arange(1, N_COLOURS + 1, dtype=np.int64).reshape(1, N_COLOURS, 1, 1)
-    onehot = (g[:, None, :, :] == colours).astype(np.uint16)  # (N, 4, 9, 9)
-    # one flat histogram index per (grid, colour, window): row * 529 + feature index
-    n_windows = [(SIDE - n + 1) ** 2 for n in (2, 3)]
-    index = np.empty((n_grids, N_COLOURS, sum(n_windows)), dtype=np.intp)
-    index[:, :, : n_windows[0]] = _pattern_codes(onehot, 2).reshape(n_grids, N_COLOURS, -1)
-    index[:, :, : n_windows[0]] += WINDOW_OFFSETS[2]
-    index[:, :, n_windows[0] :] = _pattern_codes(onehot, 3).reshape(n_grids, N_COLOURS, -1)
-    index[:, :, n_windows[0] :] += WINDOW_OFFSETS[3]
-    index += (np.arange(n_grids * N_COLOURS, dtype=np.intp) * N_FEATURES).reshape(
-        n_grids, N_COLOURS, 1
-    )
-    counts = np.bincount(index.ravel(), minlength=n_grids * N_COLOURS * N_FEATURES)
-    out = counts.reshape(n_grids, N_COLOURS, N_FEATURES).astype(np.int64, copy=False)
-    out[:, :, 0] = onehot.sum(axis=(2, 3), dtype=np.int64)
+    out = np.empty((n_grids, N_COLOURS, N_FEATURES), dtype=np.uint8)
+    width = N_COLOURS * N_FEATURES
+    row_base = np.arange(CHUNK_ROWS * N_COLOURS, dtype=np.intp).reshape(CHUNK_ROWS, N_COLOURS, 1)
+    row_base *= N_FEATURES
+    flat = np.empty((CHUNK_ROWS, N_COLOURS, N_WINDOWS), dtype=np.intp)
+    for start, cells, idx in iter_windows(g):
+        m = idx.shape[0]
+        np.add(idx, row_base[:m], out=flat[:m])
+        counts = np.bincount(flat[:m].ravel(), minlength=m * width)
+        block = out[start : start + m]
+        block[...] = counts.reshape(m, N_COLOURS, N_FEATURES)
+        block[:, :, 0] = cells
     return out
 
 

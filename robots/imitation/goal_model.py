@@ -26,6 +26,16 @@ Goal inference is exact sum-product / max-product on the tree, in log space. A c
 ``missing`` has its features unobserved: its factor P(f_k | p_k) sums to one over f_k, so the
 class posterior ignores that colour and the colour's part marginal is
 ``sum_c P(c | observed) P(p_k | c)`` (missing-part prediction, seed 000 section V-C).
+
+Memory and passes
+-----------------
+All tables come from integer sufficient statistics (``class_count_``, ``part_count_``,
+``feature_count_``) gathered in one pass over the grids in small chunks, from the sparse
+window form of :func:`robots.imitation.features.feature_indices`; no ``(N, 4, 529)`` array
+is built when fitting from grids. The counts are additive, so :meth:`GoalModel.without`
+gives the model of a held-out split (all demonstrations minus the test ones) by counting
+only the test rows, exactly equal to refitting on the rest. Inference runs in chunks of
+:data:`INFER_ROWS` rows.
 """
 
 from __future__ import annotations
@@ -37,9 +47,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robots.imitation._grids import COLOURS, N_COLOURS, FloatArray, IntArray, logsumexp
-from robots.imitation.features import N_FEATURES, extract_features
+from robots.imitation.features import N_FEATURES, extract_features, grids_uint8, iter_windows
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "GoalModel", "NotFittedError", "parse_missing"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "INFER_ROWS", "GoalModel", "NotFittedError", "parse_missing"]
 
 #: ``to_dict()["format"]``: identifies a serialised goal model.
 FORMAT = "crowdplatform.imitation.GoalModel"
@@ -47,6 +57,12 @@ FORMAT = "crowdplatform.imitation.GoalModel"
 FORMAT_VERSION = 1
 
 StrArray = NDArray[np.str_]
+Missing = Iterable[int | str] | int | str
+
+#: Rows per chunk at inference time (bounds the (rows, C, P_k) temporaries).
+INFER_ROWS = 2048
+#: Rows per chunk when counting features from grids.
+_FIT_ROWS = 1024
 
 Marginals = TypedDict("Marginals", {"class": FloatArray, "parts": list[FloatArray]})
 Marginals.__doc__ = """``predict_proba`` result: ``"class"`` (N, C), ``"parts"`` 4 x (N, P_k)."""
@@ -97,6 +113,8 @@ def parse_missing(missing: Iterable[int | str] | int | str) -> NDArray[np.bool_]
 
 def _as_labels(values: Any) -> StrArray:
     """Labels as a str array; ``None`` becomes ``""`` (an unused colour)."""
+    if isinstance(values, np.ndarray) and values.dtype.kind == "U":
+        return values
     arr = np.asarray(values, dtype=object)
     is_none = np.vectorize(lambda v: v is None, otypes=[bool])(arr) if arr.size else arr
     return np.where(is_none, "", arr).astype(str)
@@ -109,11 +127,76 @@ def _log_normalise(counts: FloatArray, alpha: float) -> FloatArray:
     return out
 
 
-def _onehot(labels: StrArray, vocab: StrArray) -> FloatArray:
-    idx = np.searchsorted(vocab, labels)
-    out = np.zeros((labels.shape[0], vocab.shape[0]))
-    out[np.arange(labels.shape[0]), idx] = 1.0
-    return out
+def _codes(labels: StrArray, vocab: StrArray, what: str) -> IntArray:
+    """Index of every label in the sorted ``vocab``; ValueError for unknown labels."""
+    idx = np.searchsorted(vocab, labels).astype(np.int64)
+    ok = idx < vocab.shape[0]
+    ok[ok] = vocab[idx[ok]] == labels[ok]
+    if not ok.all():
+        unknown = sorted(set(labels[~ok].tolist()))[:5]
+        raise ValueError(f"{what} not seen when fitting: {unknown}")
+    return idx
+
+
+def _chunks(n: int, size: int) -> list[slice]:
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)] or [slice(0, 0)]
+
+
+def _exp(logs: Marginals) -> Marginals:
+    return {"class": np.exp(logs["class"]), "parts": [np.exp(p) for p in logs["parts"]]}
+
+
+def _pair_counts(a: IntArray, b: IntArray, shape: tuple[int, int]) -> IntArray:
+    """``out[i, j]`` = number of rows with ``a == i`` and ``b == j``."""
+    flat = np.bincount(a * shape[1] + b, minlength=shape[0] * shape[1])
+    return flat.astype(np.int64).reshape(shape)
+
+
+def _count_grids(
+    grids: NDArray[np.uint8], n_parts: list[int], p_idx: list[IntArray]
+) -> list[IntArray]:
+    """Per colour ``(P_k, 529)`` feature totals per part, from grids in one chunked pass.
+
+    Every window of every colour adds one to the flat cell ``(colour, part, feature)`` of a
+    single table, so each chunk costs one ``bincount`` over its ``4 x 113`` window indices
+    per grid (and one weighted ``bincount`` for the 1 x 1 cell counts).
+    """
+    sizes = np.asarray(n_parts, dtype=np.int64) * N_FEATURES
+    colour_offset = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    base = np.stack(p_idx, axis=1) * N_FEATURES + colour_offset[None, :]  # (N, 4)
+    total = np.zeros(int(sizes.sum()), dtype=np.int64)
+    cell_total = np.zeros(int(sizes.sum()), dtype=np.float64)
+    for start, cells, idx in iter_windows(grids, _FIT_ROWS):
+        b = base[start : start + idx.shape[0]]
+        total += np.bincount((idx + b[:, :, None]).ravel(), minlength=total.shape[0])
+        cell_total += np.bincount(b.ravel(), cells.ravel(), minlength=total.shape[0])
+    total += np.rint(cell_total).astype(np.int64)  # feature 0 of each (colour, part)
+    return [
+        t.reshape(p, N_FEATURES)
+        for t, p in zip(np.split(total, np.cumsum(sizes)[:-1]), n_parts, strict=True)
+    ]
+
+
+def _count_features(
+    feats: NDArray[Any], n_parts: list[int], p_idx: list[IntArray]
+) -> list[IntArray]:
+    """Per colour ``(P_k, 529)`` feature totals per part, from dense features, chunked.
+
+    Each chunk is one float32 product ``onehot(parts).T @ features``; float32 is exact here
+    because a chunk's totals stay below ``2**24`` (checked), and the chunk totals are summed
+    as int64.
+    """
+    totals = [np.zeros((p, N_FEATURES), dtype=np.int64) for p in n_parts]
+    peak = int(feats.max()) if feats.size else 0
+    rows_per_chunk = max(1, min(8192, (2**24 - 1) // max(peak, 1)))
+    for rows in _chunks(feats.shape[0], rows_per_chunk):
+        m = rows.stop - rows.start
+        for k in range(N_COLOURS):
+            onehot = np.zeros((n_parts[k], m), dtype=np.float32)
+            onehot[p_idx[k][rows], np.arange(m)] = 1.0
+            chunk = onehot @ feats[rows, k, :].astype(np.float32)
+            totals[k] += np.rint(chunk).astype(np.int64)
+    return totals
 
 
 class GoalModel:
@@ -149,6 +232,13 @@ class GoalModel:
     feature_log_prob_ : list of 4 ndarrays of float, shape (P_k, M_k)
         log theta_pj of the multinomial P(f_k | p_k) over the kept features, smoothed with
         ``alpha`` (equal to ``MultinomialNB(alpha).feature_log_prob_``).
+    class_count_ : ndarray of int64, shape (C,)
+        Training demonstrations per class (only after ``fit``, not after ``from_dict``).
+    part_count_ : list of 4 ndarrays of int64, shape (C, P_k)
+        Demonstrations per class and colour-k part name.
+    feature_count_ : list of 4 ndarrays of int64, shape (P_k, 529)
+        Total count of every feature of colour k over the demonstrations with part p
+        (before pruning).
     n_samples_fit_ : int
         Number of training demonstrations.
     """
@@ -160,6 +250,10 @@ class GoalModel:
     # ------------------------------------------------------------------ fitting
     def fit(self, grids: Any, classes: Any, parts: Any) -> Self:
         """Maximum-likelihood fit (with smoothing ``alpha``) from labelled demonstrations.
+
+        One pass over the grids in chunks of rows, counting each window's feature index
+        straight into the per-part tables: memory on top of the inputs is the tables plus
+        one chunk, whatever N is.
 
         Parameters
         ----------
@@ -174,45 +268,156 @@ class GoalModel:
         -------
         self : GoalModel
         """
-        return self.fit_features(extract_features(grids), classes, parts)
+        g = grids_uint8(grids)
+        classes_, c_idx, names, p_idx = self._labels(g.shape[0], classes, parts)
+        counts = _count_grids(g, [n.shape[0] for n in names], p_idx)
+        return self._set_tables(classes_, c_idx, names, p_idx, counts)
 
     def fit_features(self, features: Any, classes: Any, parts: Any) -> Self:
         """Like :meth:`fit` but from precomputed features of shape (N, 4, 529)."""
+        feats = self._check_features(features)
+        classes_, c_idx, names, p_idx = self._labels(feats.shape[0], classes, parts)
+        counts = _count_features(feats, [n.shape[0] for n in names], p_idx)
+        return self._set_tables(classes_, c_idx, names, p_idx, counts)
+
+    def without(self, grids: Any, classes: Any, parts: Any) -> GoalModel:
+        """The model fitted on the training demonstrations except these, without a refit.
+
+        The counts are additive, so removing demonstrations means counting only them and
+        subtracting: ``GoalModel().fit(all).without(test)`` has the same tables, names and
+        kept features as ``GoalModel().fit(all minus test)`` (classes and part names left
+        without any demonstration disappear, as in a refit). Use it for a held-out split:
+        one pass over all rows plus one over the test rows instead of two fits.
+
+        Parameters
+        ----------
+        grids, classes, parts
+            Demonstrations that were part of the training data, as for :meth:`fit`.
+
+        Returns
+        -------
+        GoalModel
+            A new fitted model; ``self`` is unchanged.
+
+        Raises
+        ------
+        ValueError
+            If a label was never seen, the rows were not all in the training data (a count
+            would turn negative), nothing would be left, or the model has no counts (it
+            came from :meth:`from_dict`).
+        """
+        self._check_fitted()
+        if not hasattr(self, "feature_count_"):
+            raise ValueError("this model has no training counts (from_dict); refit instead")
+        g = grids_uint8(grids)
+        n = g.shape[0]
+        y_c, y_p = self._check_labels(n, classes, parts)
+        c_idx = _codes(y_c, self.classes_, "class")
+        p_idx = [_codes(y_p[:, k], self.part_names_[k], "part name") for k in range(N_COLOURS)]
+        removed = _count_grids(g, [p.shape[0] for p in self.part_names_], p_idx)
+        class_count = self.class_count_ - np.bincount(c_idx, minlength=self.classes_.shape[0])
+        part_count = [
+            self.part_count_[k] - _pair_counts(c_idx, p_idx[k], self.part_count_[k].shape)
+            for k in range(N_COLOURS)
+        ]
+        feature_count = [self.feature_count_[k] - removed[k] for k in range(N_COLOURS)]
+        if any(np.any(t < 0) for t in (class_count, *part_count, *feature_count)):
+            raise ValueError("these demonstrations were not all part of the training data")
+        if int(class_count.sum()) == 0:
+            raise ValueError("cannot fit a goal model on zero demonstrations")
+        keep_c = class_count > 0
+        out = GoalModel(alpha=self.alpha, prune=self.prune)
+        keep_p = [part_count[k].sum(axis=0) > 0 for k in range(N_COLOURS)]
+        out._set_counts(
+            self.classes_[keep_c],
+            class_count[keep_c],
+            [self.part_names_[k][keep_p[k]] for k in range(N_COLOURS)],
+            [part_count[k][keep_c][:, keep_p[k]] for k in range(N_COLOURS)],
+            [feature_count[k][keep_p[k]] for k in range(N_COLOURS)],
+        )
+        return out
+
+    def _check_alpha(self) -> float:
         alpha = float(self.alpha)
         if not np.isfinite(alpha) or alpha <= 0:
             raise ValueError(f"alpha must be a finite number > 0, got {self.alpha!r}")
-        feats = self._check_features(features)
+        return alpha
+
+    def _check_labels(self, n: int, classes: Any, parts: Any) -> tuple[StrArray, StrArray]:
         y_c = _as_labels(classes)
         y_p = _as_labels(parts)
-        n = feats.shape[0]
-        if n == 0:
-            raise ValueError("cannot fit a goal model on zero demonstrations")
         if y_c.shape != (n,):
             raise ValueError(f"classes must have shape ({n},), got {y_c.shape}")
         if y_p.shape != (n, N_COLOURS):
             raise ValueError(f"parts must have shape ({n}, {N_COLOURS}), got {y_p.shape}")
+        return y_c, y_p
 
-        self.classes_: StrArray = np.unique(y_c)
-        onehot_c = _onehot(y_c, self.classes_)
-        self.class_log_prior_: FloatArray = _log_normalise(onehot_c.sum(axis=0), alpha)
-        self.part_names_: list[StrArray] = []
+    def _labels(
+        self, n: int, classes: Any, parts: Any
+    ) -> tuple[StrArray, IntArray, list[StrArray], list[IntArray]]:
+        """Validate hyper-parameters and labels; sorted vocabularies and label indices."""
+        self._check_alpha()
+        if n == 0:
+            raise ValueError("cannot fit a goal model on zero demonstrations")
+        y_c, y_p = self._check_labels(n, classes, parts)
+        classes_, c_idx = np.unique(y_c, return_inverse=True)
+        names, p_idx = [], []
+        for k in range(N_COLOURS):
+            vocab, idx = np.unique(y_p[:, k], return_inverse=True)
+            names.append(vocab)
+            p_idx.append(idx.astype(np.int64).reshape(n))
+        return classes_, c_idx.astype(np.int64).reshape(n), names, p_idx
+
+    def _set_tables(
+        self,
+        classes: StrArray,
+        c_idx: IntArray,
+        names: list[StrArray],
+        p_idx: list[IntArray],
+        feature_count: list[IntArray],
+    ) -> Self:
+        shape = (classes.shape[0],)
+        self._set_counts(
+            classes,
+            np.bincount(c_idx, minlength=shape[0]).astype(np.int64),
+            names,
+            [
+                _pair_counts(c_idx, p_idx[k], (shape[0], names[k].shape[0]))
+                for k in range(N_COLOURS)
+            ],
+            feature_count,
+        )
+        return self
+
+    def _set_counts(
+        self,
+        classes: StrArray,
+        class_count: IntArray,
+        names: list[StrArray],
+        part_count: list[IntArray],
+        feature_count: list[IntArray],
+    ) -> None:
+        """Learned attributes from the sufficient statistics (smoothed ML, pruning)."""
+        alpha = self._check_alpha()
+        self.classes_: StrArray = classes
+        self.class_count_: IntArray = class_count
+        self.part_count_: list[IntArray] = part_count
+        self.feature_count_: list[IntArray] = feature_count
+        self.class_log_prior_: FloatArray = _log_normalise(class_count.astype(np.float64), alpha)
+        self.part_names_: list[StrArray] = list(names)
         self.part_log_prob_: list[FloatArray] = []
         self.kept_features_: list[IntArray] = []
         self.feature_log_prob_: list[FloatArray] = []
-        for k in range(N_COLOURS):  # four colours, each a vectorised sub-problem
-            names = np.unique(y_p[:, k])
-            onehot_p = _onehot(y_p[:, k], names)
-            f_k = feats[:, k, :].astype(np.float64)
+        for k in range(N_COLOURS):
             if self.prune:
-                kept = np.flatnonzero(f_k.sum(axis=0) > 0).astype(np.int64)
+                kept = np.flatnonzero(feature_count[k].sum(axis=0) > 0).astype(np.int64)
             else:
                 kept = np.arange(N_FEATURES, dtype=np.int64)
-            self.part_names_.append(names)
-            self.part_log_prob_.append(_log_normalise(onehot_c.T @ onehot_p, alpha))
+            self.part_log_prob_.append(_log_normalise(part_count[k].astype(np.float64), alpha))
             self.kept_features_.append(kept)
-            self.feature_log_prob_.append(_log_normalise(onehot_p.T @ f_k[:, kept], alpha))
-        self.n_samples_fit_ = int(n)
-        return self
+            table = feature_count[k][:, kept].astype(np.float64)
+            self.feature_log_prob_.append(_log_normalise(table, alpha))
+        self.n_samples_fit_ = int(class_count.sum())
 
     # ---------------------------------------------------------------- inference
     def feature_log_likelihood(self, features: Any) -> list[FloatArray]:
@@ -228,30 +433,38 @@ class GoalModel:
             ``sum_j f_kj log theta_pj`` over the kept features of colour k.
         """
         self._check_fitted()
-        feats = self._check_features(features).astype(np.float64)
+        feats = self._check_features(features)
+        parts = [self._likelihood(feats[rows]) for rows in _chunks(feats.shape[0], INFER_ROWS)]
+        return [np.concatenate([p[k] for p in parts]) for k in range(N_COLOURS)]
+
+    def _likelihood(self, feats: NDArray[Any]) -> list[FloatArray]:
+        """Per colour ``(n, P_k)`` log-likelihoods of one chunk of dense features."""
         return [
-            feats[:, k, self.kept_features_[k]] @ self.feature_log_prob_[k].T
+            feats[:, k, self.kept_features_[k]].astype(np.float64) @ self.feature_log_prob_[k].T
             for k in range(N_COLOURS)
         ]
 
-    def _evidence_terms(
-        self, features: Any, missing: Iterable[int | str] | int | str
-    ) -> list[FloatArray]:
-        """Per colour, log P(p_k | c) + log P(f_k | p_k), shape (N, C, P_k)."""
-        mask = parse_missing(missing)
-        lik = self.feature_log_likelihood(features)
+    def _likelihood_chunks(self, data: Any, from_grids: bool) -> list[list[FloatArray]]:
+        """Likelihoods chunk by chunk, from grids or from dense features."""
+        self._check_fitted()
+        if from_grids:
+            g = grids_uint8(data)
+            rows = _chunks(g.shape[0], INFER_ROWS)
+            return [self._likelihood(extract_features(g[r])) for r in rows]
+        feats = self._check_features(data)
+        return [self._likelihood(feats[r]) for r in _chunks(feats.shape[0], INFER_ROWS)]
+
+    def _evidence_terms(self, lik: list[FloatArray], mask: NDArray[np.bool_]) -> list[FloatArray]:
+        """Per colour, log P(p_k | c) + log P(f_k | p_k), shape (n, C, P_k)."""
         return [
             self.part_log_prob_[k][None, :, :]
             + (np.zeros_like(lik[k]) if mask[k] else lik[k])[:, None, :]
             for k in range(N_COLOURS)
         ]
 
-    def predict_log_proba_features(
-        self, features: Any, missing: Iterable[int | str] | int | str = ()
-    ) -> Marginals:
-        """Log marginals from precomputed features; see :meth:`predict_proba`."""
-        terms = self._evidence_terms(features, missing)
-        messages = [logsumexp(t, axis=2) for t in terms]  # each (N, C): log sum_p ...
+    def _log_marginals(self, lik: list[FloatArray], mask: NDArray[np.bool_]) -> Marginals:
+        terms = self._evidence_terms(lik, mask)
+        messages = [logsumexp(t, axis=2) for t in terms]  # each (n, C): log sum_p ...
         log_joint_c = self.class_log_prior_[None, :] + np.sum(messages, axis=0)
         log_evidence = logsumexp(log_joint_c, axis=1)[:, None]
         parts = []
@@ -260,13 +473,25 @@ class GoalModel:
             parts.append(logsumexp(others[:, :, None] + terms[k], axis=1) - log_evidence)
         return {"class": log_joint_c - log_evidence, "parts": parts}
 
-    def predict_log_proba(
-        self, grids: Any, missing: Iterable[int | str] | int | str = ()
-    ) -> Marginals:
-        """Like :meth:`predict_proba` but returns natural-log probabilities."""
-        return self.predict_log_proba_features(extract_features(grids), missing)
+    def _marginals_of(self, data: Any, missing: Missing, from_grids: bool) -> Marginals:
+        mask = parse_missing(missing)
+        chunks = [
+            self._log_marginals(lik, mask) for lik in self._likelihood_chunks(data, from_grids)
+        ]
+        return {
+            "class": np.concatenate([c["class"] for c in chunks]),
+            "parts": [np.concatenate([c["parts"][k] for c in chunks]) for k in range(N_COLOURS)],
+        }
 
-    def predict_proba(self, grids: Any, missing: Iterable[int | str] | int | str = ()) -> Marginals:
+    def predict_log_proba_features(self, features: Any, missing: Missing = ()) -> Marginals:
+        """Log marginals from precomputed features; see :meth:`predict_proba`."""
+        return self._marginals_of(features, missing, from_grids=False)
+
+    def predict_log_proba(self, grids: Any, missing: Missing = ()) -> Marginals:
+        """Like :meth:`predict_proba` but returns natural-log probabilities."""
+        return self._marginals_of(grids, missing, from_grids=True)
+
+    def predict_proba(self, grids: Any, missing: Missing = ()) -> Marginals:
         """Exact posterior marginals of the class and of each colour's part name.
 
         Parameters
@@ -285,17 +510,37 @@ class GoalModel:
             ``classes_`` order; ``"parts"``: list of 4 ndarrays (N, P_k),
             P(p_k | observed features), columns in ``part_names_[k]`` order. Rows sum to 1.
         """
-        return self.predict_proba_features(extract_features(grids), missing)
+        return _exp(self.predict_log_proba(grids, missing))
 
-    def predict_proba_features(
-        self, features: Any, missing: Iterable[int | str] | int | str = ()
-    ) -> Marginals:
+    def predict_proba_features(self, features: Any, missing: Missing = ()) -> Marginals:
         """Like :meth:`predict_proba` but from precomputed features (N, 4, 529)."""
-        logs = self.predict_log_proba_features(features, missing)
-        return {"class": np.exp(logs["class"]), "parts": [np.exp(p) for p in logs["parts"]]}
+        return _exp(self.predict_log_proba_features(features, missing))
+
+    def _mpe(
+        self, lik: list[FloatArray], mask: NDArray[np.bool_]
+    ) -> tuple[IntArray, IntArray, FloatArray]:
+        terms = self._evidence_terms(lik, mask)
+        best_p = [np.argmax(t, axis=2) for t in terms]  # (n, C): best part given class
+        max_msg = [np.max(t, axis=2) for t in terms]
+        sum_msg = [logsumexp(t, axis=2) for t in terms]
+        score_c = self.class_log_prior_[None, :] + np.sum(max_msg, axis=0)
+        log_evidence = logsumexp(self.class_log_prior_[None, :] + np.sum(sum_msg, axis=0), 1)
+        c_star = np.argmax(score_c, axis=1).astype(np.int64)
+        rows = np.arange(c_star.shape[0])
+        p_star = np.stack([bp[rows, c_star] for bp in best_p], axis=1).astype(np.int64)
+        p_star = p_star.reshape(c_star.shape[0], N_COLOURS)
+        return c_star, p_star, score_c[rows, c_star] - log_evidence
+
+    def _mpe_of(
+        self, data: Any, missing: Missing, from_grids: bool
+    ) -> tuple[IntArray, IntArray, FloatArray]:
+        mask = parse_missing(missing)
+        chunks = [self._mpe(lik, mask) for lik in self._likelihood_chunks(data, from_grids)]
+        c, p, lp = (np.concatenate([ch[i] for ch in chunks]) for i in range(3))
+        return c, p, lp
 
     def mpe_indices_features(
-        self, features: Any, missing: Iterable[int | str] | int | str = ()
+        self, features: Any, missing: Missing = ()
     ) -> tuple[IntArray, IntArray, FloatArray]:
         """Max-product MPE as indices; see :meth:`mpe`.
 
@@ -308,22 +553,11 @@ class GoalModel:
         log_prob : ndarray of float, shape (N,)
             log P(c*, p*_1..4 | observed features).
         """
-        terms = self._evidence_terms(features, missing)
-        best_p = [np.argmax(t, axis=2) for t in terms]  # (N, C): best part given class
-        max_msg = [np.max(t, axis=2) for t in terms]
-        sum_msg = [logsumexp(t, axis=2) for t in terms]
-        score_c = self.class_log_prior_[None, :] + np.sum(max_msg, axis=0)
-        log_evidence = logsumexp(self.class_log_prior_[None, :] + np.sum(sum_msg, axis=0), 1)
-        c_star = np.argmax(score_c, axis=1).astype(np.int64)
-        rows = np.arange(c_star.shape[0])
-        p_star = np.stack([bp[rows, c_star] for bp in best_p], axis=1).astype(np.int64)
-        return c_star, p_star, score_c[rows, c_star] - log_evidence
+        return self._mpe_of(features, missing, from_grids=False)
 
-    def mpe_features(
-        self, features: Any, missing: Iterable[int | str] | int | str = ()
+    def _explanations(
+        self, c_star: IntArray, p_star: IntArray, log_prob: FloatArray
     ) -> list[Explanation]:
-        """Like :meth:`mpe` but from precomputed features (N, 4, 529)."""
-        c_star, p_star, log_prob = self.mpe_indices_features(features, missing)
         classes = self.classes_[c_star].tolist()
         parts = [self.part_names_[k][p_star[:, k]].tolist() for k in range(N_COLOURS)]
         return [
@@ -335,7 +569,11 @@ class GoalModel:
             for i in range(len(classes))
         ]
 
-    def mpe(self, grids: Any, missing: Iterable[int | str] | int | str = ()) -> list[Explanation]:
+    def mpe_features(self, features: Any, missing: Missing = ()) -> list[Explanation]:
+        """Like :meth:`mpe` but from precomputed features (N, 4, 529)."""
+        return self._explanations(*self._mpe_of(features, missing, from_grids=False))
+
+    def mpe(self, grids: Any, missing: Missing = ()) -> list[Explanation]:
         """Most probable joint explanation (class and four part names) per grid.
 
         Computed by max-product on the tree: for each class the best part of every colour,
@@ -355,7 +593,7 @@ class GoalModel:
             "log_prob": float}`` where ``log_prob`` is the natural log of the posterior
             probability P(c*, p*_1..4 | observed features) of that explanation.
         """
-        return self.mpe_features(extract_features(grids), missing)
+        return self._explanations(*self._mpe_of(grids, missing, from_grids=True))
 
     # ------------------------------------------------------------------ scoring
     def accuracy(self, grids: Any, classes: Any, parts: Any) -> dict[str, Any]:
@@ -370,35 +608,53 @@ class GoalModel:
             demonstrations where colour k is used, i.e. its label is not ``""``; NaN if
             none is).
         """
-        return self.accuracy_features(extract_features(grids), classes, parts)
+        return self._accuracy(grids, classes, parts, from_grids=True)
 
     def accuracy_features(self, features: Any, classes: Any, parts: Any) -> dict[str, Any]:
         """Like :meth:`accuracy` but from precomputed features (N, 4, 529)."""
+        return self._accuracy(features, classes, parts, from_grids=False)
+
+    def _accuracy(self, data: Any, classes: Any, parts: Any, from_grids: bool) -> dict[str, Any]:
         y_c = _as_labels(classes)
         y_p = _as_labels(parts)
-        proba = self.predict_log_proba_features(features)
-        pred_c = self.classes_[np.argmax(proba["class"], axis=1)]
-        hits = np.stack(
-            [
-                self.part_names_[k][np.argmax(proba["parts"][k], axis=1)] == y_p[:, k]
+        no_mask = np.zeros(N_COLOURS, dtype=bool)
+        right_c = 0
+        right_p = np.zeros(N_COLOURS, dtype=np.int64)
+        right_all = 0
+        right_missing = np.zeros(N_COLOURS, dtype=np.int64)
+        start = 0
+        for lik in self._likelihood_chunks(data, from_grids):  # likelihoods computed once
+            rows = slice(start, start + lik[0].shape[0])
+            start = rows.stop
+            proba = self._log_marginals(lik, no_mask)
+            right_c += int(np.sum(self.classes_[np.argmax(proba["class"], axis=1)] == y_c[rows]))
+            hits = np.stack(
+                [
+                    self.part_names_[k][np.argmax(proba["parts"][k], axis=1)] == y_p[rows, k]
+                    for k in range(N_COLOURS)
+                ],
+                axis=1,
+            )
+            right_p += hits.sum(axis=0)
+            right_all += int(hits.all(axis=1).sum())
+            for k in range(N_COLOURS):
+                used = y_p[rows, k] != ""
+                if used.any():
+                    mask = no_mask.copy()
+                    mask[k] = True
+                    pk = self._log_marginals(lik, mask)["parts"][k]
+                    pred = self.part_names_[k][np.argmax(pk, axis=1)]
+                    right_missing[k] += int(np.sum(pred[used] == y_p[rows, k][used]))
+        n = max(start, 1)
+        n_used = (y_p != "").sum(axis=0)
+        return {
+            "class": right_c / n if start else float("nan"),
+            "parts": [float(v) / n for v in right_p],
+            "all_four": right_all / n,
+            "missing": [
+                float(right_missing[k]) / int(n_used[k]) if n_used[k] else float("nan")
                 for k in range(N_COLOURS)
             ],
-            axis=1,
-        )
-        missing = []
-        for k in range(N_COLOURS):
-            used = y_p[:, k] != ""
-            if not used.any():
-                missing.append(float("nan"))
-                continue
-            pk = self.predict_log_proba_features(features, missing=(k,))["parts"][k]
-            pred = self.part_names_[k][np.argmax(pk, axis=1)]
-            missing.append(float(np.mean(pred[used] == y_p[used, k])))
-        return {
-            "class": float(np.mean(pred_c == y_c)),
-            "parts": [float(v) for v in hits.mean(axis=0)],
-            "all_four": float(np.mean(hits.all(axis=1))),
-            "missing": missing,
         }
 
     def score(self, grids: Any, classes: Any) -> float:
@@ -493,13 +749,15 @@ class GoalModel:
         if not all(np.all(np.isfinite(t)) for t in tables):
             raise ValueError("goal model log probabilities must all be finite")
 
-    def _check_features(self, features: Any) -> IntArray:
+    def _check_features(self, features: Any) -> NDArray[Any]:
         feats = np.asarray(features)
         if feats.ndim == 2:
             feats = feats[None]
         if feats.ndim != 3 or feats.shape[1:] != (N_COLOURS, N_FEATURES):
             raise ValueError(f"features must have shape (N, 4, {N_FEATURES}), got {feats.shape}")
-        return feats.astype(np.int64, copy=False)
+        if not (np.issubdtype(feats.dtype, np.integer) or feats.dtype == np.bool_):
+            feats = feats.astype(np.int64)  # truncates like before; integers pass uncopied
+        return feats
 
     def __repr__(self) -> str:
         return f"GoalModel(alpha={self.alpha!r}, prune={self.prune!r})"

@@ -34,7 +34,7 @@ def test_matches_loop_reference_on_random_grids():
     grids = np.where(rng.random((40, 81)) < rng.random((40, 1)), rng.integers(1, 5, (40, 81)), 0)
     got = extract_features(grids)
     assert got.shape == (40, 4, N_FEATURES)
-    assert got.dtype == np.int64
+    assert got.dtype == np.uint8  # every count is at most 81
     for i in range(40):
         np.testing.assert_array_equal(got[i], reference_features(grids[i]))
 
@@ -82,3 +82,34 @@ def test_feature_names():
     assert feature_name(17 + 7) == "3x3:0b000000111"
     with pytest.raises(ValueError):
         feature_name(529)
+
+
+def test_batches_across_chunk_boundaries_match_the_loop_and_the_sparse_form():
+    from robots.imitation.features import CHUNK_ROWS, N_WINDOWS, feature_indices
+
+    rng = np.random.default_rng(3)
+    n = 2 * CHUNK_ROWS + 5  # three chunks, the last one partial
+    grids = np.where(rng.random((n, 81)) < rng.random((n, 1)), rng.integers(1, 5, (n, 81)), 0)
+    dense = extract_features(grids)
+    for i in (0, CHUNK_ROWS - 1, CHUNK_ROWS, n - 1):
+        np.testing.assert_array_equal(dense[i], reference_features(grids[i]))
+    # every input dtype gives the same counts; uint8 input is used as it is
+    np.testing.assert_array_equal(extract_features(grids.astype(np.uint8)), dense)
+    np.testing.assert_array_equal(extract_features(grids.astype(float)), dense)
+    indices, cells = feature_indices(grids)
+    assert indices.shape == (n, 4, N_WINDOWS) and indices.dtype == np.uint16
+    assert indices.min() >= 1 and indices.max() <= 528
+    rebuilt = np.zeros_like(dense, dtype=np.int64)
+    for i in range(n):
+        for k in range(4):
+            rebuilt[i, k] = np.bincount(indices[i, k], minlength=N_FEATURES)
+    rebuilt[:, :, 0] = cells
+    np.testing.assert_array_equal(rebuilt, dense)
+
+
+def test_uint8_grids_are_validated_too():
+    with pytest.raises(ValueError, match="0..4"):
+        extract_features(np.full((2, 81), 7, dtype=np.uint8))
+    with pytest.raises(ValueError, match="shape"):
+        extract_features(np.zeros((2, 80), dtype=np.uint8))
+    assert extract_features(np.zeros((0, 81), dtype=np.uint8)).shape == (0, 4, N_FEATURES)

@@ -243,3 +243,114 @@ def test_accuracy_reports_class_parts_all_four_and_missing():
     wrong = parts.copy()
     wrong[0, 0] = "rod"
     assert m.accuracy(grids, classes, wrong)["all_four"] == 0.75
+
+
+# ------------------------------------------------ one pass, counts, memory-safe chunks
+def dense_reference_tables(grids, classes, parts, alpha):
+    """The previous implementation: dense int64 features, one-hot matrix products."""
+    feats = extract_features(grids).astype(np.int64)
+
+    def log_normalise(counts):
+        smoothed = counts + alpha
+        return np.log(smoothed) - np.log(smoothed.sum(axis=-1, keepdims=True))
+
+    def onehot(labels, vocab):
+        out = np.zeros((labels.shape[0], vocab.shape[0]))
+        out[np.arange(labels.shape[0]), np.searchsorted(vocab, labels)] = 1.0
+        return out
+
+    vocab_c = np.unique(classes)
+    oc = onehot(classes, vocab_c)
+    tables = {"classes": vocab_c, "prior": log_normalise(oc.sum(axis=0)), "colours": []}
+    for k in range(4):
+        names = np.unique(parts[:, k])
+        op = onehot(parts[:, k], names)
+        f_k = feats[:, k, :].astype(np.float64)
+        kept = np.flatnonzero(f_k.sum(axis=0) > 0)
+        tables["colours"].append(
+            (names, log_normalise(oc.T @ op), kept, log_normalise(op.T @ f_k[:, kept]))
+        )
+    return tables
+
+
+def synthetic(n_per_class, seed):
+    from robots.imitation.synthetic import make_demonstrations
+
+    return make_demonstrations(n_per_class, random_state=seed)
+
+
+def assert_same_tables(model, tables):
+    assert model.classes_.tolist() == tables["classes"].tolist()
+    np.testing.assert_allclose(model.class_log_prior_, tables["prior"], rtol=0, atol=1e-12)
+    for k, (names, part_lp, kept, feat_lp) in enumerate(tables["colours"]):
+        assert model.part_names_[k].tolist() == names.tolist()
+        np.testing.assert_array_equal(model.kept_features_[k], kept)
+        np.testing.assert_allclose(model.part_log_prob_[k], part_lp, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(model.feature_log_prob_[k], feat_lp, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.05])
+def test_streaming_fit_gives_the_dense_reference_tables(alpha):
+    grids, classes, parts = synthetic(140, seed=int(alpha * 100))  # > one fitting chunk
+    model = GoalModel(alpha=alpha).fit(grids, classes, parts)
+    assert_same_tables(model, dense_reference_tables(grids, classes, parts, alpha))
+    from_features = GoalModel(alpha=alpha).fit_features(extract_features(grids), classes, parts)
+    assert_same_tables(from_features, dense_reference_tables(grids, classes, parts, alpha))
+    assert model.n_samples_fit_ == len(grids) == int(model.class_count_.sum())
+
+
+def test_without_equals_refitting_on_the_rest():
+    grids, classes, parts = synthetic(40, seed=5)
+    rng = np.random.default_rng(0)
+    test = rng.random(len(grids)) < 0.25
+    # make one class and one part name exist in the test rows only
+    test |= classes == "snake"
+    full = GoalModel(alpha=0.5).fit(grids, classes, parts)
+    held_out = full.without(grids[test], classes[test], parts[test])
+    refit = GoalModel(alpha=0.5).fit(grids[~test], classes[~test], parts[~test])
+    assert "snake" not in held_out.classes_
+    assert any(len(h) < len(f) for h, f in zip(held_out.part_names_, full.part_names_, strict=True))
+    assert held_out.n_samples_fit_ == int((~test).sum())
+    assert_same_tables(
+        held_out, dense_reference_tables(grids[~test], classes[~test], parts[~test], 0.5)
+    )
+    for k in range(4):
+        np.testing.assert_array_equal(held_out.feature_log_prob_[k], refit.feature_log_prob_[k])
+    assert held_out.mpe(grids[test][:20]) == refit.mpe(grids[test][:20])
+    assert full.classes_.tolist().count("snake") == 1  # the full model is unchanged
+
+
+def test_without_rejects_rows_that_were_not_trained_on():
+    grids, classes, parts = tiny_data()
+    m = GoalModel().fit(grids, classes, parts)
+    with pytest.raises(ValueError, match="not seen"):
+        m.without(grids[:1], ["nope"], parts[:1])
+    with pytest.raises(ValueError, match="not all part"):
+        m.without(np.concatenate([grids[:1]] * 3), classes[[0, 0, 0]], parts[[0, 0, 0]])
+    with pytest.raises(ValueError, match="zero"):
+        m.without(grids, classes, parts)
+    with pytest.raises(ValueError, match="counts"):
+        GoalModel.from_dict(m.to_dict()).without(grids[:1], classes[:1], parts[:1])
+
+
+def test_chunked_inference_equals_one_block(monkeypatch):
+    import robots.imitation.goal_model as gm
+
+    grids, classes, parts = synthetic(12, seed=9)
+    model = GoalModel().fit(grids, classes, parts)
+    whole = model.predict_log_proba(grids, missing=[1])
+    mpe = model.mpe(grids)
+    acc = model.accuracy(grids, classes, parts)
+    monkeypatch.setattr(gm, "INFER_ROWS", 7)  # many chunks, the last one partial
+    chunked = model.predict_log_proba(grids, missing=[1])
+    np.testing.assert_allclose(chunked["class"], whole["class"], rtol=0, atol=1e-12)
+    for k in range(4):
+        np.testing.assert_allclose(chunked["parts"][k], whole["parts"][k], rtol=0, atol=1e-12)
+    assert model.mpe(grids) == mpe
+    assert model.accuracy(grids, classes, parts) == acc
+    # accuracy agrees with argmaxes of predict_proba done by hand
+    proba = model.predict_proba(grids)
+    assert acc["class"] == np.mean(model.classes_[proba["class"].argmax(1)] == classes)
+    used = parts[:, 2] != ""
+    p2 = model.predict_proba(grids, missing=[2])["parts"][2].argmax(1)
+    assert acc["missing"][2] == np.mean(model.part_names_[2][p2][used] == parts[used, 2])
