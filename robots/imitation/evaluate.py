@@ -10,7 +10,10 @@ demonstrations for every n in ``--sizes``, then scores the test split:
 * ``missing``: each used colour (part name not ``""``) in turn hidden from the model and its
   part name predicted from the others, pooled over the four colours.
 
-It prints mean +- standard deviation over the splits and writes the curves to a PNG.
+It prints mean +- standard deviation over the splits and writes the curves to the PNG
+given by ``--out`` (default ``var/imitation_eval.png``). Progress (fits done, elapsed and
+remaining time) goes to stderr, one rewritten line on a terminal, a line per tenth
+otherwise; ``--no-progress`` turns it off.
 """
 
 from __future__ import annotations
@@ -18,9 +21,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -29,7 +32,15 @@ from robots.imitation.features import extract_features
 from robots.imitation.goal_model import GoalModel
 from robots.imitation.synthetic import CLASSES, make_demonstrations
 
-__all__ = ["METRICS", "MISSING_BY_COLOUR", "format_table", "learning_curves", "main", "plot_curves"]
+__all__ = [
+    "METRICS",
+    "MISSING_BY_COLOUR",
+    "ProgressLine",
+    "format_table",
+    "learning_curves",
+    "main",
+    "plot_curves",
+]
 
 #: Metric names, in table order.
 METRICS = ("class", *COLOURS, "all four", "missing")
@@ -39,6 +50,47 @@ _LINE_COLOURS = {"class": "black", "all four": "grey", "missing": "black"}
 _LINE_COLOURS.update({c: c for c in COLOURS} | {f"missing {c}": c for c in COLOURS})
 _LINE_COLOURS["yellow"] = _LINE_COLOURS["missing yellow"] = "goldenrod"
 DEFAULT_SIZES = (25, 50, 100, 200, 400, 800)
+
+
+class ProgressLine:
+    """A minimal progress display: ``label: done/total (pct) elapsed, ~remaining``.
+
+    On a terminal the line is rewritten in place; otherwise (a log file, a pipe) a line is
+    written at every tenth of the work, so logs stay short.
+
+    Parameters
+    ----------
+    total : int
+        Units of work.
+    label : str
+        What is being counted.
+    stream : text stream, default=sys.stderr
+    """
+
+    def __init__(self, total: int, label: str, stream: TextIO | None = None) -> None:
+        self.total = max(int(total), 1)
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self._start = time.perf_counter()
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_tenth = -1
+
+    def __call__(self, done: int, total: int | None = None) -> None:
+        """Report ``done`` units finished (``total`` may correct the total)."""
+        if total is not None:
+            self.total = max(int(total), 1)
+        elapsed = time.perf_counter() - self._start
+        left = elapsed / done * (self.total - done) if done else float("nan")
+        text = (
+            f"{self.label}: {done}/{self.total} ({100 * done / self.total:3.0f} %) "
+            f"{elapsed:6.1f} s, ~{left:.0f} s left"
+        )
+        if self._tty:
+            self.stream.write("\r" + text + ("\n" if done >= self.total else ""))
+        elif (tenth := 10 * done // self.total) > self._last_tenth:
+            self._last_tenth = tenth
+            self.stream.write(text + "\n")
+        self.stream.flush()
 
 
 def learning_curves(
@@ -51,6 +103,7 @@ def learning_curves(
     test_size: float = 0.2,
     alpha: float = 1.0,
     random_state: int | None = 0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Accuracy of the goal model against training-set size over random splits.
 
@@ -69,6 +122,9 @@ def learning_curves(
     alpha : float, default=1.0
         Smoothing of the goal model.
     random_state : int or None, default=0
+    progress : callable, optional
+        Called as ``progress(done, total)`` after every fit (``total`` = splits x sizes),
+        e.g. a :class:`ProgressLine`.
 
     Returns
     -------
@@ -89,6 +145,7 @@ def learning_curves(
     rng = np.random.default_rng(random_state)
     names = METRICS + MISSING_BY_COLOUR
     scores = {name: np.full((n_splits, used.size), np.nan) for name in names}
+    total = n_splits * int(used.size)
     for split in range(n_splits):
         perm = rng.permutation(n)
         test, train = perm[:n_test], perm[n_test:]
@@ -104,6 +161,8 @@ def learning_curves(
             n_used = (y_p[test] != "").sum(axis=0)
             hits = np.nan_to_num(np.asarray(acc["missing"])) * n_used
             scores["missing"][split, j] = hits.sum() / max(int(n_used.sum()), 1)
+            if progress is not None:
+                progress(split * int(used.size) + j + 1, total)
     return {"sizes": used, "scores": scores}
 
 
@@ -188,7 +247,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--splits", type=int, default=10)
     parser.add_argument("--alpha", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("var/imitation_eval.png"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("var/imitation_eval.png"), help="PNG to write"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
 
     start = time.perf_counter()
@@ -201,6 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_splits=args.splits,
         alpha=args.alpha,
         random_state=args.seed,
+        progress=None if args.no_progress else ProgressLine(1, "goal-model fits"),
     )
     title = (
         f"synthetic demonstrations: {len(grids)} ({len(CLASSES)} classes x "

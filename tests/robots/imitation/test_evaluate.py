@@ -1,8 +1,10 @@
 """The learning-curve evaluation: table, curves and PNG on small settings."""
 
+import io
+
 import numpy as np
 
-from robots.imitation.evaluate import METRICS, learning_curves, main
+from robots.imitation.evaluate import METRICS, ProgressLine, learning_curves, main
 from robots.imitation.features import extract_features
 from robots.imitation.synthetic import make_demonstrations
 
@@ -24,7 +26,11 @@ def test_command_prints_the_table_and_writes_a_png(tmp_path, capsys):
         main(["--n-per-class", "12", "--sizes", "20", "60", "--splits", "2", "--out", str(out)])
         == 0
     )
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
+    # progress on stderr (not a terminal here: one line per tenth), ending with all 4 fits
+    assert captured.err.strip().splitlines()[-1].startswith("goal-model fits: 4/4 (100 %)")
+    assert "goal-model" not in text
     assert "synthetic" in text
     header = next(line for line in text.splitlines() if line.strip().startswith("train"))
     for name in METRICS:
@@ -32,3 +38,29 @@ def test_command_prints_the_table_and_writes_a_png(tmp_path, capsys):
     rows = [line.split() for line in text.splitlines() if line.split()[:1] in (["20"], ["60"])]
     assert len(rows) == 2 and all(len(r) == 1 + len(METRICS) and "±" in r[1] for r in rows)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_progress_line_is_short_in_logs_and_rewritten_on_a_terminal():
+    log = io.StringIO()
+    progress = ProgressLine(1000, "fits", stream=log)
+    for done in range(1, 1001):
+        progress(done)
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 11 and lines[-1].startswith("fits: 1000/1000 (100 %)")
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Terminal()
+    progress = ProgressLine(3, "fits", stream=tty)
+    for done in (1, 2, 3):
+        progress(done)
+    assert tty.getvalue().count("\r") == 3 and tty.getvalue().endswith("left\n")
+
+
+def test_no_progress_flag_keeps_stderr_quiet(tmp_path, capsys):
+    out = tmp_path / "eval.png"
+    argv = ["--n-per-class", "6", "--sizes", "20", "--splits", "1", "--out", str(out)]
+    assert main([*argv, "--no-progress"]) == 0
+    assert capsys.readouterr().err == "" and out.exists()
