@@ -182,20 +182,18 @@ def _count_features(
 ) -> list[IntArray]:
     """Per colour ``(P_k, 529)`` feature totals per part, from dense features, chunked.
 
-    Each chunk is one float32 product ``onehot(parts).T @ features``; float32 is exact here
-    because a chunk's totals stay below ``2**24`` (checked), and the chunk totals are summed
-    as int64.
+    Within a chunk the rows are grouped by part name and each group's rows are summed as
+    int64 (``np.add.reduceat``): exact, no float conversion of the features.
     """
     totals = [np.zeros((p, N_FEATURES), dtype=np.int64) for p in n_parts]
-    peak = int(feats.max()) if feats.size else 0
-    rows_per_chunk = max(1, min(8192, (2**24 - 1) // max(peak, 1)))
-    for rows in _chunks(feats.shape[0], rows_per_chunk):
-        m = rows.stop - rows.start
+    for rows in _chunks(feats.shape[0], 4 * INFER_ROWS):
+        block = feats[rows]
         for k in range(N_COLOURS):
-            onehot = np.zeros((n_parts[k], m), dtype=np.float32)
-            onehot[p_idx[k][rows], np.arange(m)] = 1.0
-            chunk = onehot @ feats[rows, k, :].astype(np.float32)
-            totals[k] += np.rint(chunk).astype(np.int64)
+            parts = p_idx[k][rows]
+            order = np.argsort(parts, kind="stable")
+            present, starts = np.unique(parts[order], return_index=True)
+            sums = np.add.reduceat(block[order, k, :], starts, axis=0, dtype=np.int64)
+            totals[k][present] += sums
     return totals
 
 

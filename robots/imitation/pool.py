@@ -33,6 +33,7 @@ asked class (the ranking itself).
 
 from __future__ import annotations
 
+import contextlib
 import io
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NamedTuple
@@ -69,6 +70,30 @@ _GROUP_ROWS = 256
 
 Uint8Array = NDArray[np.uint8]
 StrArray = NDArray[np.str_]
+
+_blas: Any = None  # threadpoolctl controller, made on first use (None: not installed)
+
+
+def _one_blas_thread() -> contextlib.AbstractContextManager[Any]:
+    """Run BLAS single-threaded inside the block (if threadpoolctl is installed).
+
+    The vd products are small: OpenBLAS's threads cost more to wake than they save (up to
+    100 x slower on a busy 2-core machine for a few hundred rows), and a web worker should
+    not take every core for one request anyway.
+    """
+    global _blas
+    if _blas is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - optional dependency
+            _blas = False
+        else:
+            _blas = ThreadpoolController()
+    if _blas is False:
+        return contextlib.nullcontext()
+    limited: contextlib.AbstractContextManager[Any] = _blas.limit(limits=1, user_api="blas")
+    return limited
+
 
 # code 0..4 -> indicator of colours 1..4 (float32, for the vd product)
 _ONEHOT = np.eye(N_COLOURS + 1, dtype=np.float32)[:, 1:]
@@ -513,7 +538,8 @@ class CandidatePool:
         zc, z_extent = canonical_grids(z)
         if zc.shape[0] != 1:
             raise ValueError("z must be a single grid of 81 cells")
-        return self._visual_distance(np.asarray(rows, dtype=np.int64), zc[0], z_extent[0])
+        with _one_blas_thread():
+            return self._visual_distance(np.asarray(rows, dtype=np.int64), zc[0], z_extent[0])
 
     def _visual_distance(self, rows: IntArray, zc: Uint8Array, z_extent: Uint8Array) -> IntArray:
         """Exact v, rows grouped by bounding box so each product uses the smallest box.
@@ -617,7 +643,8 @@ class CandidatePool:
         d = self.difficulty[rows]
         w_d, w_s = SCORE_WEIGHTS["sd"]
         sd = w_d * d + w_s * (1.0 - np.clip((sat - lo) / (hi - lo), 0.0, 1.0))
-        vd, v = self._vd_search(rows, z, d)
+        with _one_blas_thread():
+            vd, v = self._vd_search(rows, z, d)
         values = {"d": d, "sd": sd, "vd": vd}
         for i in {int(np.argmin(d)), int(np.argmin(sd))}:  # their vd is reported too
             if v[i] < 0:

@@ -13,7 +13,10 @@ inferred class c, with one of three scores (lower is better, all in [0, 1]):
   z (eq. 4); ``v`` is :func:`visual_distance` normalised to [0, 1].
 
 The search is exhaustive (the paper's ``|X_c| <= 100``); everything here is vectorised over
-the candidates.
+the candidates. For requests against a trained model version use
+:class:`robots.imitation.pool.CandidatePool`: built once from the version's demonstrations,
+it returns the same candidates and scores without re-validating the data, and finds the vd
+argmin by branch and bound over bounding-box-aligned grids.
 """
 
 from __future__ import annotations
