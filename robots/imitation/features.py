@@ -70,9 +70,10 @@ _N2 = (SIDE - 1) ** 2
 def grids_uint8(grids: Any) -> Uint8Array:
     """Validate grids (see :func:`robots.imitation._grids.as_grids`) as ``(N, 81)`` uint8.
 
-    A C-contiguous ``uint8`` array of the right shape is checked and returned without a copy.
+    Integer arrays of the right shape are range-checked and converted in one pass; a
+    C-contiguous ``uint8`` array is returned without a copy.
     """
-    if isinstance(grids, np.ndarray) and grids.dtype == np.uint8:
+    if isinstance(grids, np.ndarray) and np.issubdtype(grids.dtype, np.integer):
         shape = grids.shape
         if (grids.ndim == 2 and shape[1] == N_CELLS) or (
             grids.ndim == 3 and shape[1:] == (SIDE, SIDE)
@@ -82,11 +83,11 @@ def grids_uint8(grids: Any) -> Uint8Array:
             flat = grids.reshape(1, N_CELLS)
         else:
             return as_grids(grids).astype(np.uint8)  # raises the shape error
-        if flat.size and int(flat.max()) > N_COLOURS:
+        if flat.size and (int(flat.max()) > N_COLOURS or int(flat.min()) < 0):
             raise ValueError(
                 "cell codes must lie in 0..4 (0 empty, 1 red, 2 yellow, 3 green, 4 blue)"
             )
-        return np.ascontiguousarray(flat)
+        return np.ascontiguousarray(flat, dtype=np.uint8)  # no copy if already uint8
     return as_grids(grids).astype(np.uint8)
 
 

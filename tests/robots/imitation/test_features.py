@@ -110,6 +110,8 @@ def test_batches_across_chunk_boundaries_match_the_loop_and_the_sparse_form():
 def test_uint8_grids_are_validated_too():
     with pytest.raises(ValueError, match="0..4"):
         extract_features(np.full((2, 81), 7, dtype=np.uint8))
+    with pytest.raises(ValueError, match="0..4"):
+        extract_features(np.full((2, 81), -1, dtype=np.int32))
     with pytest.raises(ValueError, match="shape"):
         extract_features(np.zeros((2, 80), dtype=np.uint8))
     assert extract_features(np.zeros((0, 81), dtype=np.uint8)).shape == (0, 4, N_FEATURES)
