@@ -7,7 +7,7 @@
 2. Goal-model training at ``--n-train`` synthetic demonstrations, peak traced memory
    (``tracemalloc``: every numpy buffer and Python object allocated during the call) and
    time: the previous pipeline (dense int64 features, fitted twice: an 80 % probe for the
-   held-out metrics and the full model, as ``robots.training.fit_and_evaluate`` does; the
+   held-out metrics and the full model, as ``robots.learning.training.fit_and_evaluate`` does; the
    previous ``GoalModel`` is reproduced below) against ``fit_and_evaluate`` with today's
    ``GoalModel`` and against one fit plus ``GoalModel.without`` for the held-out model.
 3. Goal-model fit time against scikit-learn's ``MultinomialNB`` (one per colour on the
@@ -38,7 +38,7 @@ from robots.imitation.goal_model import GoalModel  # noqa: E402
 from robots.imitation.pool import CandidatePool  # noqa: E402
 from robots.imitation.search import SCORES, difficulty, rank, visual_distance  # noqa: E402
 from robots.imitation.synthetic import make_demonstrations  # noqa: E402
-from robots.training import TrainingSet, fit_and_evaluate  # noqa: E402
+from robots.learning.training import TrainingSet, fit_and_evaluate  # noqa: E402
 
 
 def loop_features(grids: np.ndarray) -> np.ndarray:
@@ -165,7 +165,7 @@ class PreviousGoalModel:
 
 
 def previous_fit_and_evaluate(data: TrainingSet) -> PreviousGoalModel:
-    """``robots.training.fit_and_evaluate``'s work with the previous model: two fits."""
+    """``robots.learning.training.fit_and_evaluate``'s work with the previous model: two fits."""
     order = np.random.default_rng(0).permutation(len(data))
     n_test = max(1, round(0.2 * len(data)))
     test, train = order[:n_test], order[n_test:]
@@ -271,7 +271,7 @@ def bench_fit_vs_sklearn(data: TrainingSet) -> None:
 def search_path(
     grids: np.ndarray, classes: np.ndarray, satisfaction: np.ndarray, z: np.ndarray, name: str
 ) -> int:
-    """What ``robots.services.candidates_find`` computed per request on loaded data."""
+    """What ``robots.learning.services.candidates_find`` computed per request on loaded data."""
     rows = np.flatnonzero([c.strip().casefold() == name for c in classes.tolist()])
     x = grids[rows]
     rankings = {
