@@ -17,8 +17,12 @@ Errors raise :class:`CrowdPlatformError` carrying the HTTP status and the JSON b
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import hmac
+import json
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -32,6 +36,54 @@ class CrowdPlatformError(Exception):
         super().__init__(f"HTTP {status}: {payload}")
         self.status = status
         self.payload = payload
+
+
+class WebhookVerificationError(Exception):
+    """A webhook whose signature, timestamp or headers do not check out: do not trust it."""
+
+
+def verify_webhook(
+    secret: str,
+    body: bytes,
+    headers: Mapping[str, str],
+    *,
+    tolerance: float = 300.0,
+    now: float | None = None,
+) -> dict[str, Any]:
+    """Check a webhook from the platform and return its JSON body.
+
+    The platform signs per Standard Webhooks: ``webhook-signature`` holds
+    ``v1,<base64 HMAC-SHA256>`` of ``"<webhook-id>.<webhook-timestamp>.<body>"`` under the
+    robot client's webhook secret (its UTF-8 bytes). Pass the raw body bytes as received.
+    A timestamp more than ``tolerance`` seconds from now is refused (a replayed request).
+    Deliveries are at least once: dedupe on ``webhook-id`` (= the body's
+    ``delivery_id``).
+
+    Raises
+    ------
+    WebhookVerificationError
+    """
+    lower = {k.lower(): v for k, v in headers.items()}
+    try:
+        msg_id = lower["webhook-id"]
+        timestamp = lower["webhook-timestamp"]
+        signatures = lower["webhook-signature"]
+    except KeyError as exc:
+        raise WebhookVerificationError(f"missing header {exc.args[0]}") from None
+    try:
+        sent_at = int(timestamp)
+    except ValueError:
+        raise WebhookVerificationError("webhook-timestamp is not an integer") from None
+    if abs((time.time() if now is None else now) - sent_at) > tolerance:
+        raise WebhookVerificationError("webhook-timestamp is too far from now")
+    signed = f"{msg_id}.{timestamp}.".encode() + body
+    expected = base64.b64encode(hmac.new(secret.encode("utf-8"), signed, hashlib.sha256).digest())
+    for candidate in signatures.split():
+        version, _, value = candidate.partition(",")
+        if version == "v1" and hmac.compare_digest(value.encode(), expected):
+            payload: dict[str, Any] = json.loads(body)
+            return payload
+    raise WebhookVerificationError("no signature matches")
 
 
 class Client:

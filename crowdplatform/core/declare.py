@@ -86,7 +86,7 @@ def bind(
     environ = os.environ if environ is None else environ
     for setting in declared:
         raw = environ.get(setting.env) if setting.env else None
-        value = setting.parse(raw) if raw not in (None, "") else setting.default
+        value = setting.parse(raw) if raw else setting.default
         if isinstance(value, list):
             value = list(value)
         namespace[setting.name] = value

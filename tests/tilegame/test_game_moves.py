@@ -376,7 +376,7 @@ def test_concurrent_resubmissions_record_the_match_exactly_once(
         t.join()
     assert statuses == [200] * 6
     assert sorted(accepted) == [0] * 5 + [len(body["actions"])]
-    assert Match.objects.filter(game_session_id=player.id).count() == 1
+    assert Match.objects.filter(session_ref=player.id).count() == 1
     assert MoveBatch.objects.filter(session_id=player.id).count() == 1
     label = Label.objects.get(pk=Match.objects.get().label_id)
     assert label.matches == 1

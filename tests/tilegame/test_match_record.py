@@ -230,4 +230,4 @@ def test_concurrent_acceptance_happens_once(robot, group, django_capture_on_comm
     assert accepted.count(True) == 1
     label.refresh_from_db()
     assert label.status == "accepted" and label.matches == 3
-    assert WebhookDelivery.objects.filter(label=label).count() == 1
+    assert WebhookDelivery.objects.filter(subject=f"label:{label.pk}").count() == 1
