@@ -42,7 +42,7 @@ lint: install-dev
 ## test: lint, architecture contracts, pytest (PostgreSQL/Redis when DATABASE_URL/REDIS_URL are set), node tests
 test: lint
 	$(PY) manage.py makemigrations --check --dry-run
-	$(PY) -m pytest
+	$(PY) -m pytest $(PYTEST_ARGS)
 	@if [ -d tests/js ] && ls tests/js/*.test.mjs >/dev/null 2>&1; then node --test tests/js/; fi
 
 worker: install

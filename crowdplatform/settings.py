@@ -528,6 +528,7 @@ AXES_RESET_ON_SUCCESS = True
 AXES_LOCKOUT_CALLABLE = "crowdplatform.accounts.lockout.locked_out"
 AXES_CLIENT_IP_CALLABLE = "crowdplatform.accounts.lockout.client_address"
 AXES_VERBOSE = False
+AXES_ENABLE_ADMIN = False  # our own admin for lock-outs: crowdplatform.accounts.admin
 LOGIN_URL = "login"
 LOGIN_REDIRECT_URL = "home"
 LOGOUT_REDIRECT_URL = "home"

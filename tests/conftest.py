@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
+# MuJoCo picks its GL backend at first import: headless EGL (Mesa on the CPU) everywhere.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import pytest
 from rest_framework.test import APIClient
 

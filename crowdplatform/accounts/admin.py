@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from axes.models import AccessAttempt
 from django.contrib import admin, messages
-from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile
-from crowdplatform.accounts.services import robot_token_issue, robot_webhook_secret_rotate
+from crowdplatform.accounts.services import (
+    robot_token_issue,
+    robot_token_revoke,
+    robot_webhook_secret_rotate,
+)
 from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
 
 
@@ -48,9 +52,11 @@ class RobotClientAdmin(TenantAdminMixin, admin.ModelAdmin):
 
     @admin.action(description="Revoke all tokens", permissions=["change"])
     def revoke_tokens(self, request, queryset) -> None:
-        n = RobotToken.objects.filter(client__in=queryset, revoked_at__isnull=True).update(
-            revoked_at=timezone.now()
-        )
+        tokens = RobotToken.objects.filter(client__in=queryset, revoked_at__isnull=True)
+        n = 0
+        for token in tokens:
+            robot_token_revoke(token=token)
+            n += 1
         self.message_user(request, f"Revoked {n} token(s).")
 
     @admin.action(description="Rotate the webhook secret (shown once)", permissions=["change"])
@@ -103,7 +109,10 @@ class RobotTokenAdmin(TenantAdminMixin, admin.ModelAdmin):
 
     @admin.action(description="Revoke selected tokens", permissions=["change"])
     def revoke(self, request, queryset) -> None:
-        n = queryset.filter(revoked_at__isnull=True).update(revoked_at=timezone.now())
+        n = 0
+        for token in queryset.filter(revoked_at__isnull=True):
+            robot_token_revoke(token=token)
+            n += 1
         self.message_user(request, f"Revoked {n} token(s).")
 
 
@@ -111,3 +120,28 @@ class RobotTokenAdmin(TenantAdminMixin, admin.ModelAdmin):
 class WorkerProfileAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = ("user", "display_name", "created_at")
     search_fields = ("user__username", "display_name")
+
+
+@admin.register(AccessAttempt)
+class LoginLockoutAdmin(TenantAdminMixin, admin.ModelAdmin):
+    """Failed log-ins counted by django-axes (platform admins): who is locked, and unlock."""
+
+    list_display = ("username", "ip_address", "failures_since_start", "attempt_time")
+    search_fields = ("username", "ip_address")
+    readonly_fields = (
+        "username",
+        "ip_address",
+        "user_agent",
+        "failures_since_start",
+        "attempt_time",
+    )
+    fields = readonly_fields
+    actions = ["unlock"]
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    @admin.action(description="Unlock (forget these failed log-ins)", permissions=["delete"])
+    def unlock(self, request, queryset) -> None:
+        n, _ = queryset.delete()
+        self.message_user(request, f"{n} lock-out record(s) removed.", messages.SUCCESS)

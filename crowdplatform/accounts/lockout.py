@@ -12,11 +12,10 @@ from __future__ import annotations
 
 from datetime import timedelta
 
+from axes.backends import AxesStandaloneBackend
 from django.conf import settings
 from django.contrib import messages
 from django.shortcuts import render
-
-from axes.backends import AxesStandaloneBackend
 
 
 def client_address(request) -> str:

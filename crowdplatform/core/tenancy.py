@@ -34,6 +34,7 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "auth.user": PLATFORM,
     "auth.group": PLATFORM,
     "accounts.workerprofile": PLATFORM,
+    "axes.accessattempt": PLATFORM,
     "accounts.robotclient": ("client:",),
     "accounts.robottoken": ("client:client",),
     "media.image": ("client:uploads__client",),

@@ -8,7 +8,6 @@ from django.core.exceptions import ValidationError
 from django.utils.html import format_html
 
 from crowdplatform.core.tenancy import TenantAdminMixin
-
 from crowdplatform.media import services
 from crowdplatform.media.images import ImageRejected, image_verify
 from crowdplatform.media.models import Image
@@ -107,5 +106,3 @@ class ImageAdmin(TenantAdminMixin, admin.ModelAdmin):
     @admin.display(description="pixels")
     def size(self, obj: Image) -> str:
         return f"{obj.width}×{obj.height}"
-
-

@@ -1,4 +1,4 @@
-"""Image uploads: verification with Pillow, content-addressed storage, tile crops.
+"""Image uploads: verification with Pillow, content-addressed storage.
 
 Every picture the platform accepts goes through :func:`image_verify` before anything is
 stored:
@@ -149,28 +149,3 @@ def image_bytes_store(verified: VerifiedImage) -> str:
         return name
     saved = default_storage.save(name, ContentFile(verified.data))
     return saved
-
-
-def tile_crop(image_file, bbox: list[int] | tuple[int, int, int, int], size: int = 128):
-    """The bounding box of a stored image as a square RGB tile of ``size`` pixels.
-
-    For the atlas: the box is cropped, fitted inside the square keeping its aspect ratio
-    and centred on a white background. ``image_file`` is a path, a file object or a
-    Django ``FieldFile`` (e.g. ``label.image.file``).
-    """
-    x, y, w, h = (int(v) for v in bbox)
-    if hasattr(image_file, "open") and hasattr(image_file, "name"):
-        image_file.open("rb")
-        try:
-            src = PILImage.open(image_file)
-            src.load()
-        finally:
-            image_file.close()
-    else:
-        src = PILImage.open(image_file)
-        src.load()
-    region = src.convert("RGB").crop((x, y, x + w, y + h))
-    region.thumbnail((size, size), PILImage.Resampling.LANCZOS)
-    tile = PILImage.new("RGB", (size, size), "white")
-    tile.paste(region, ((size - region.width) // 2, (size - region.height) // 2))
-    return tile

@@ -53,5 +53,3 @@ def image_store(*, upload, client: RobotClient | None, field: str = "file") -> t
         return image, image_created
     _, created = ImageUpload.objects.get_or_create(image=image, client=client)
     return image, created
-
-

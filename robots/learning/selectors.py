@@ -15,6 +15,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from hits import datasets
+from hits.models import Campaign
 from robots.imitation.goal_model import GoalModel
 from robots.imitation.synthetic import make_demonstrations
 from robots.learning.models import GoalModelVersion
@@ -115,37 +117,20 @@ def serving_goal_model() -> tuple[GoalModelVersion, GoalModel] | None:
 
 # ------------------------------------------------------------------ the data
 def approved_demonstrations(*, campaign_ids: list[int] | None = None) -> list[Any]:
-    """Approved build answers as ``hits.datasets.Demonstration`` objects.
-
-    Empty while the HIT machinery (``hits.datasets``) is not installed.
-    """
-    try:
-        from hits import datasets
-    except ImportError:
-        return []
+    """Approved build answers as ``hits.datasets.Demonstration`` objects."""
     return list(datasets.demonstrations(campaign_ids=campaign_ids))
 
 
 def unknown_build_campaigns(campaign_ids: list[int]) -> list[int]:
-    """The ids among ``campaign_ids`` that are not build campaigns (all, before hits)."""
-    from django.apps import apps
-
-    try:
-        campaign = apps.get_model("hits", "Campaign")
-    except LookupError:
-        return sorted(set(campaign_ids))
+    """The ids among ``campaign_ids`` that are not build campaigns."""
     known = set(
-        campaign.objects.filter(pk__in=campaign_ids, kind="build").values_list("pk", flat=True)
+        Campaign.objects.filter(pk__in=campaign_ids, kind="build").values_list("pk", flat=True)
     )
     return sorted(set(campaign_ids) - known)
 
 
 def satisfaction_scores() -> dict[str, Any]:
     """Crowd satisfaction of rated demonstrations (over every rate campaign), by key."""
-    try:
-        from hits import datasets
-    except ImportError:
-        return {}
     return dict(datasets.satisfaction_scores(campaign_ids=None))
 
 

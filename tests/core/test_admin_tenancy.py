@@ -32,7 +32,7 @@ from hits.models import (
 )
 from tests.factories import UserFactory
 from tests.hits.factories import requester_user
-from tests.tilegame.factories import (
+from tests.labels.factories import (
     game_session,
     label_request,
     platform_group,

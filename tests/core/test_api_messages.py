@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from rest_framework.test import APIClient
 
-from tests.tilegame.factories import platform_group
+from tests.labels.factories import platform_group
 
 pytestmark = pytest.mark.django_db
 
@@ -127,7 +127,7 @@ def test_a_misspelt_field_is_a_400_naming_it_not_silently_ignored(
 
 
 def test_a_multipart_request_with_its_file_is_not_an_unknown_field(robot_api):
-    from tests.tilegame.factories import upload_file
+    from tests.labels.factories import upload_file
 
     platform_group("stiffness")
     form = {"attribute_group": "stiffness", "bbox": "0,0,4,4", "image": upload_file()}

@@ -262,14 +262,14 @@ def _campaign(robot_api) -> Callable[[], Any]:
 
 def _label_request(robot) -> tuple[int, Callable[[], Any]]:
     from crowdplatform.labels.models import Label
-    from tests.tilegame.factories import label_request
+    from tests.labels.factories import label_request
 
     label = label_request(robot[0])
     return label.pk, lambda: Label.objects.filter(pk=label.pk).values("status").get()
 
 
 def _image(robot) -> tuple[int, Callable[[], Any]]:
-    from tests.tilegame.factories import stored_image
+    from tests.labels.factories import stored_image
 
     image = stored_image(robot[0])
     return image.pk, lambda: None

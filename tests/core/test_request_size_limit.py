@@ -21,7 +21,7 @@ def test_the_default_limit_leaves_room_for_the_largest_image_upload(settings):
 
 def test_an_oversized_api_upload_is_a_json_413_and_stores_nothing(settings, robot_api):
     settings.REQUEST_MAX_BODY_BYTES = 4000
-    from tests.tilegame.factories import upload_file
+    from tests.labels.factories import upload_file
 
     big = upload_file(b"\x89PNG" + b"\0" * 8000)
     response = robot_api.post("/api/v1/images/", {"file": big}, format="multipart")

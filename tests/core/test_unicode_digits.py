@@ -7,7 +7,7 @@ import pytest
 
 from hits.kinds import KindValidationError
 from hits.kinds.rate import clean_answer
-from tests.tilegame.factories import platform_group, stored_image
+from tests.labels.factories import platform_group, stored_image
 
 pytestmark = pytest.mark.django_db
 

@@ -10,7 +10,7 @@ from crowdplatform.accounts.services import robot_token_issue
 from crowdplatform.labels.models import Label
 from robots.client import Client, CrowdPlatformError
 from tests.factories import RobotClientFactory
-from tests.tilegame.factories import ground_truth, platform_group, png_bytes
+from tests.labels.factories import ground_truth, platform_group, png_bytes
 
 pytestmark = pytest.mark.django_db(transaction=True)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from crowdplatform.labels.models import AttributeGroup
-from tests.tilegame.factories import ground_truth, label_request, platform_group
+from tests.labels.factories import ground_truth, label_request, platform_group
 from tilegame import engine
 from tilegame.models import PlayerStats, SessionTile
 

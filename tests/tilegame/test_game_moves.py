@@ -22,18 +22,7 @@ from tilegame.models import (
     SessionTile,
 )
 
-pytestmark = pytest.mark.django_db
-
-
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-    settings.TILEGAME_IMAGES_PER_ATTRIBUTE = 2
-
-
-@pytest.fixture
-def group(robot):
-    return playable_group(robot[0], per_attribute=3, requests=2)
+pytestmark = [pytest.mark.django_db, pytest.mark.usefixtures("small_boards")]
 
 
 @pytest.fixture

@@ -11,23 +11,12 @@ from PIL import Image as PILImage
 from rest_framework.test import APIClient
 
 from crowdplatform.labels.models import Label
-from tests.tilegame.factories import platform_group
-from tests.tilegame.game_factories import Player, playable_group, trained
+from tests.labels.factories import platform_group
+from tests.tilegame.game_factories import Player, trained
 from tilegame import engine
 from tilegame.models import GameSession, PlayerStats, SessionTile
 
-pytestmark = pytest.mark.django_db
-
-
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-    settings.TILEGAME_IMAGES_PER_ATTRIBUTE = 2
-
-
-@pytest.fixture
-def group(robot):
-    return playable_group(robot[0], per_attribute=3, requests=2)
+pytestmark = [pytest.mark.django_db, pytest.mark.usefixtures("small_boards")]
 
 
 def test_a_session_holds_known_tiles_requests_and_a_honeypot_behind_tokens(worker_client, group):
@@ -95,7 +84,7 @@ def test_the_atlas_is_one_png_with_every_tile_and_is_reused(worker_client, group
 
 def test_tiles_are_cropped_to_their_bounding_box(worker_client, robot, settings):
     from crowdplatform.labels import services
-    from tests.tilegame.factories import stored_image
+    from tests.labels.factories import stored_image
     from tilegame.atlas import atlas_build
 
     group = platform_group("stiffness")

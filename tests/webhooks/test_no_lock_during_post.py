@@ -42,7 +42,7 @@ def slow_receiver():
 
 @pytest.mark.django_db(transaction=True)
 def test_other_transactions_update_the_label_while_the_post_waits(robot, slow_receiver):
-    from tests.tilegame.factories import label_request, platform_group
+    from tests.labels.factories import label_request, platform_group
 
     url, inside, release = slow_receiver
     label = label_request(robot[0], platform_group(), min_matches=3, callback_url=url)

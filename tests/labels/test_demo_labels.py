@@ -15,12 +15,6 @@ from crowdplatform.media.models import Image
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _media(settings, tmp_path):
-    settings.MEDIA_ROOT = tmp_path / "media"
-    settings.VAR_DIR = tmp_path
-
-
 def _snapshot():
     return (
         AttributeGroup.objects.count(),

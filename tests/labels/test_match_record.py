@@ -11,7 +11,7 @@ from django.db import connection
 
 from crowdplatform.labels.models import Label, LabelAttributeCount, Match
 from crowdplatform.labels.services import match_record
-from tests.tilegame.factories import (
+from tests.labels.factories import (
     game_session,
     ground_truth,
     label_request,
@@ -19,11 +19,6 @@ from tests.tilegame.factories import (
     player,
     record,
 )
-
-
-@pytest.fixture
-def group(db):
-    return platform_group()
 
 
 @pytest.mark.django_db

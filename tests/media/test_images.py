@@ -10,9 +10,10 @@ import zlib
 import pytest
 from PIL import Image as PILImage
 
-from crowdplatform.media.images import ImageRejected, image_verify, tile_crop
+from crowdplatform.media.images import ImageRejected, image_verify
 from crowdplatform.media.models import Image, ImageUpload
-from tests.tilegame.factories import png_bytes, upload_file
+from tests.labels.factories import png_bytes, upload_file
+from tilegame.atlas import tile_fit
 
 pytestmark = pytest.mark.django_db
 
@@ -79,7 +80,7 @@ def test_byte_limit(settings):
         image_verify(png_bytes(64, 64))
 
 
-def test_tile_crop_is_a_square_of_the_box():
+def test_an_atlas_tile_is_a_square_of_the_box():
     img = PILImage.new("RGB", (100, 50), "white")
     for x in range(50, 100):
         for y in range(50):
@@ -87,7 +88,7 @@ def test_tile_crop_is_a_square_of_the_box():
     buf = io.BytesIO()
     img.save(buf, format="PNG")
     buf.seek(0)
-    tile = tile_crop(buf, [50, 0, 50, 50], size=32)
+    tile = tile_fit(buf, [50, 0, 50, 50], size=32)
     assert tile.size == (32, 32)
     assert tile.getpixel((16, 16)) == (255, 0, 0)
 

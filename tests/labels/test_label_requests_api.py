@@ -8,7 +8,7 @@ import pytest
 
 from crowdplatform.labels.models import Label
 from crowdplatform.media.models import Image
-from tests.tilegame.factories import (
+from tests.labels.factories import (
     game_session,
     label_request,
     platform_group,
@@ -18,11 +18,6 @@ from tests.tilegame.factories import (
 )
 
 pytestmark = pytest.mark.django_db
-
-
-@pytest.fixture
-def group():
-    return platform_group()
 
 
 @pytest.fixture
@@ -291,7 +286,7 @@ def test_withdrawing_an_accepted_label_is_a_409(robot, robot_api, group):
 
 
 def test_ground_truth_is_not_a_label_request(robot, robot_api, group):
-    from tests.tilegame.factories import ground_truth
+    from tests.labels.factories import ground_truth
 
     truth = ground_truth(group, "soft")
     assert robot_api.get(f"/api/v1/label-requests/{truth.pk}/").status_code == 404

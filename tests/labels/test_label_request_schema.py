@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from drf_spectacular.generators import SchemaGenerator
 
-from tests.tilegame.factories import label_request
+from tests.labels.factories import label_request
 
 pytestmark = pytest.mark.django_db
 

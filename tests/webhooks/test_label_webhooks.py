@@ -20,7 +20,7 @@ from crowdplatform.webhooks import services as webhooks
 from crowdplatform.webhooks import signing
 from crowdplatform.webhooks.models import WebhookDelivery
 from crowdplatform.webhooks.tasks import webhook_deliver
-from tests.tilegame.factories import game_session, label_request, platform_group, record
+from tests.labels.factories import game_session, label_request, record
 
 pytestmark = pytest.mark.django_db
 
@@ -59,11 +59,6 @@ class Receiver:
     def __exit__(self, *exc):
         self.server.shutdown()
         self.server.server_close()
-
-
-@pytest.fixture
-def group():
-    return platform_group()
 
 
 @pytest.fixture
@@ -202,7 +197,7 @@ def test_private_hosts_are_refused_where_configured(
     robot, robot_api, group, settings, django_capture_on_commit_callbacks
 ):
     settings.WEBHOOK_ALLOW_PRIVATE_HOSTS = False
-    from tests.tilegame.factories import upload_file
+    from tests.labels.factories import upload_file
 
     image_id = robot_api.post(
         "/api/v1/images/", {"file": upload_file()}, format="multipart"

@@ -13,7 +13,7 @@ from crowdplatform.labels.matching_rate import PAPER_CM
 from crowdplatform.labels.models import Label, Match, RateEstimate
 from crowdplatform.labels.services import label_withdraw, rate_estimate_update
 from crowdplatform.labels.tasks import matching_constant_estimate
-from tests.tilegame.factories import (
+from tests.labels.factories import (
     game_session,
     ground_truth,
     label_request,
@@ -24,11 +24,6 @@ from tests.tilegame.factories import (
 from tilegame.models import GameSession
 
 pytestmark = pytest.mark.django_db
-
-
-@pytest.fixture
-def group():
-    return platform_group()
 
 
 def test_eta_is_null_while_nobody_plays_and_follows_eq_1_when_they_do(robot, robot_api, group):

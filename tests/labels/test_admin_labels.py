@@ -11,11 +11,10 @@ from crowdplatform.labels.models import Label
 from crowdplatform.media.models import Image
 from crowdplatform.webhooks.models import WebhookDelivery
 from tests.factories import PASSWORD
-from tests.tilegame.factories import (
+from tests.labels.factories import (
     game_session,
     ground_truth,
     label_request,
-    platform_group,
     png_bytes,
     record,
     stored_image,
@@ -35,11 +34,6 @@ def requester_browser():
     browser = Client()
     browser.force_login(user)
     return browser
-
-
-@pytest.fixture
-def group():
-    return platform_group()
 
 
 def test_label_list_filters_and_confidence_bar(requester_browser, robot, group):

@@ -7,7 +7,7 @@ import pytest
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label
 from crowdplatform.media.models import Image
 from tests.factories import robot_with_token
-from tests.tilegame.factories import platform_group, png_bytes, upload_file
+from tests.labels.factories import platform_group, png_bytes, upload_file
 
 pytestmark = pytest.mark.django_db
 
