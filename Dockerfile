@@ -11,11 +11,12 @@ RUN apt-get update \
 
 WORKDIR /app
 COPY pyproject.toml README.md ./
+COPY requirements ./requirements
 COPY crowdplatform ./crowdplatform
 COPY hits ./hits
 COPY tilegame ./tilegame
 COPY robots ./robots
-RUN pip install .
+RUN pip install -c requirements/lock.txt .
 COPY manage.py ./
 COPY templates ./templates
 COPY static ./static
@@ -27,4 +28,4 @@ RUN DJANGO_SECRET_KEY=build-only-collectstatic python manage.py collectstatic --
 USER crowd
 
 EXPOSE 8000
-CMD ["gunicorn", "crowdplatform.wsgi", "--bind", "0.0.0.0:8000", "--workers", "3", "--access-logfile", "-"]
+CMD ["gunicorn", "crowdplatform.wsgi", "--bind", "0.0.0.0:8000", "--workers", "3", "--timeout", "60", "--max-requests", "2000", "--max-requests-jitter", "200", "--access-logfile", "-"]

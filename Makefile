@@ -5,17 +5,18 @@ PY := $(VENV)/bin/python
 PORT ?= 8000
 export PORT
 
-.PHONY: serve test install install-dev lint migrate demo worker beat bench clean
+.PHONY: serve test install install-dev lint migrate demo worker beat bench lock clean
 
-$(VENV)/.installed: pyproject.toml
+# Versions are pinned by the lock files (pip-compile; `make lock` regenerates them).
+$(VENV)/.installed: pyproject.toml requirements/lock.txt
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "Python 3.11+ is required"'
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e .
+	$(PY) -m pip install --quiet -c requirements/lock.txt -e .
 	@touch $@
 
-$(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
-	$(PY) -m pip install --quiet -e ".[dev]"
+$(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml requirements/dev-lock.txt
+	$(PY) -m pip install --quiet -c requirements/dev-lock.txt -e ".[dev]"
 	@touch $@
 
 install: $(VENV)/.installed
@@ -53,6 +54,12 @@ beat: install
 
 bench: install-dev
 	@for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+
+## lock: re-pin every dependency (runtime and dev) from pyproject.toml
+lock:
+	$(PY) -m pip install --quiet pip-tools
+	$(VENV)/bin/pip-compile --quiet --strip-extras --no-emit-index-url --no-emit-find-links -o requirements/lock.txt pyproject.toml
+	$(VENV)/bin/pip-compile --quiet --extra dev --strip-extras --no-emit-index-url --no-emit-find-links -o requirements/dev-lock.txt pyproject.toml
 
 clean:
 	rm -rf $(VENV) var .pytest_cache .ruff_cache .mypy_cache

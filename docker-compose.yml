@@ -12,6 +12,10 @@ x-app: &app
     DJANGO_ENV: production
     DATABASE_URL: postgres://crowd:${POSTGRES_PASSWORD:-crowd}@db:5432/crowdplatform
     REDIS_URL: redis://redis:6379/0
+    # One TLS proxy in front appends the client's address to X-Forwarded-For.
+    TRUSTED_PROXY_COUNT: "1"
+    # Uploads: until a proxy or storage service serves /media/, the app does (opt-in).
+    SERVE_MEDIA: "1"
   volumes:
     - media:/app/media
   depends_on:
@@ -53,7 +57,8 @@ services:
     <<: *app
     command: >-
       sh -c "python manage.py migrate --noinput &&
-             gunicorn crowdplatform.wsgi --bind 0.0.0.0:8000 --workers 3 --access-logfile -"
+             gunicorn crowdplatform.wsgi --bind 0.0.0.0:8000 --workers 3 --timeout 60
+             --max-requests 2000 --max-requests-jitter 200 --access-logfile -"
     ports:
       - "${WEB_PORT:-8000}:8000"
     healthcheck:

@@ -206,13 +206,17 @@ def game_session_create(
     seed = secrets.randbits(32)
     now = timezone.now()
     with transaction.atomic():
+        # Lock order (docs/architecture.md): the player's sessions, then their stats, as
+        # game_moves_submit does (session, labels, stats), so the two never deadlock.
+        for old in (
+            GameSession.objects.select_for_update()
+            .filter(player=player, status=GameSession.Status.ACTIVE)
+            .order_by("pk")
+        ):
+            _close(old, GameSession.Closed.REPLACED, GameSession.Status.ABANDONED, now)
         stats = _stats_for_update(player)
         start_level = min(stats.level, conf.start_level_cap())
         state = engine.new_game(seed, codes, start_level)
-        for old in GameSession.objects.select_for_update().filter(
-            player=player, status=GameSession.Status.ACTIVE
-        ):
-            _close(old, GameSession.Closed.REPLACED, GameSession.Status.ABANDONED, now)
         session = GameSession.objects.create(
             player=player,
             attribute_group=group,

@@ -32,7 +32,7 @@ class RobotClientAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_filter = ("verified", "is_active")
     search_fields = ("name", "owner__username")
     readonly_fields = ("created_at",)
-    fields = ("name", "owner", "verified", "is_active", "created_at")
+    fields = ("name", "owner", "verified", "is_active", "webhook_url", "created_at")
     inlines = [RobotTokenInline]
     actions = ["issue_token", "revoke_tokens", "rotate_webhook_secret", "mark_verified"]
 

@@ -52,6 +52,12 @@ class RobotClient(models.Model):
         default=new_webhook_secret,
         help_text="Webhook bodies are signed with HMAC-SHA256 under this secret.",
     )
+    webhook_url = models.URLField(
+        max_length=500,
+        blank=True,
+        help_text="Where events not tied to a label's callback_url are POSTed "
+        "(goal model trained, campaign events); empty: none are sent.",
+    )
     is_active = models.BooleanField(default=True)
     created_at = models.DateTimeField(auto_now_add=True)
 

@@ -42,12 +42,6 @@ from crowdplatform.labels.serializers import (
 from crowdplatform.media.models import Image
 
 
-class Conflict(exceptions.APIException):
-    status_code = status.HTTP_409_CONFLICT
-    default_detail = "The object's state does not allow this."
-    default_code = "conflict"
-
-
 def _drf_validation(exc: DjangoValidationError) -> exceptions.ValidationError:
     if hasattr(exc, "error_dict"):
         return exceptions.ValidationError(exc.message_dict)
@@ -180,10 +174,7 @@ class LabelRequestViewSet(
     )
     def destroy(self, request, *args, **kwargs):
         label = self.get_object()
-        try:
-            services.label_withdraw(label=label)
-        except services.LabelConflict as exc:
-            raise Conflict(str(exc)) from exc
+        services.label_withdraw(label=label)  # LabelConflict: 409 from the exception handler
         return Response(status=status.HTTP_204_NO_CONTENT)
 
 
@@ -260,6 +251,4 @@ class AttributeGroupViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, Ro
             )
         except DjangoValidationError as exc:
             raise _drf_validation(exc) from exc
-        except PermissionError as exc:
-            raise exceptions.PermissionDenied(str(exc)) from exc
         return Response(GroundTruthSerializer(label).data, status=status.HTTP_201_CREATED)

@@ -30,7 +30,7 @@ from crowdplatform.webhooks.services import (
     retry_backoff=True,
     retry_backoff_max=1800,
     retry_jitter=True,
-    max_retries=8,
+    max_retries=30,  # the bound of WEBHOOK_MAX_RETRIES; the task stops at the setting itself
     time_limit=90,
     soft_time_limit=60,
     ignore_result=True,

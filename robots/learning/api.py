@@ -135,6 +135,7 @@ class TrainView(APIView):
         version = services.goal_model_training_request(
             campaign_ids=campaign_ids,
             requested_by=None if robot_client_of(request) else request.user,
+            requested_by_client=robot_client_of(request),
         )
         version.refresh_from_db(
             fields=["status", "training_size", "metrics", "error", "trained_at"]

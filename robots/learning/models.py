@@ -50,6 +50,14 @@ class GoalModelVersion(models.Model):
         on_delete=models.SET_NULL,
         related_name="+",
     )
+    requested_by_client = models.ForeignKey(
+        "accounts.RobotClient",
+        null=True,
+        blank=True,
+        on_delete=models.SET_NULL,
+        related_name="+",
+        help_text="The robot that asked for it (told by webhook when it is done).",
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     trained_at = models.DateTimeField(null=True, blank=True)
 

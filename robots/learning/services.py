@@ -29,6 +29,7 @@ from django.utils import timezone
 
 from crowdplatform.celery import app as celery_app
 from crowdplatform.core.grid import COLOURS
+from crowdplatform.webhooks.services import delivery_create
 from robots.imitation.goal_model import parse_missing
 from robots.imitation.search import SCORES, difficulty, rank, visual_distance
 from robots.learning import selectors
@@ -112,6 +113,7 @@ def goal_model_training_request(
     source: str = GoalModelVersion.Source.APPROVED,
     synthetic: dict[str, int] | None = None,
     requested_by: Any = None,
+    requested_by_client: Any = None,
 ) -> GoalModelVersion:
     """Create a version in status ``training`` and enqueue its training after commit.
 
@@ -136,6 +138,10 @@ def goal_model_training_request(
         synthetic=synthetic,
         requested_by=requested_by if getattr(requested_by, "pk", None) else None,
     )
+    if requested_by_client is not None:
+        GoalModelVersion.objects.filter(pk=version.pk).update(
+            requested_by_client=requested_by_client
+        )
     hard = train_time_limit()
     transaction.on_commit(
         lambda: celery_app.signature("learning.train_goal_model").apply_async(
@@ -145,11 +151,43 @@ def goal_model_training_request(
     return version
 
 
+def _trained_event(version_id: int) -> None:
+    """The ``goal_model.trained`` webhook to the robot that asked, in the caller's
+    transaction (written with the status change; delivered after commit)."""
+    version = (
+        GoalModelVersion.objects.defer("parameters")
+        .select_related("requested_by_client")
+        .filter(pk=version_id)
+        .first()
+    )
+    client = version.requested_by_client if version is not None else None
+    if client is None or not client.webhook_url:
+        return
+    delivery_create(
+        client=client,
+        event="goal_model.trained",
+        subject=f"goal_model:{version.version}",
+        url=client.webhook_url,
+        data={
+            "goal_model": {
+                "version": version.version,
+                "status": version.status,
+                "training_size": version.training_size,
+                "held_out": (version.metrics or {}).get("held_out"),
+                "error": version.error,
+            }
+        },
+    )
+
+
 def goal_model_version_fail(*, version_id: int, error: str) -> None:
     """Mark a version that is still training as failed, with the reason."""
-    GoalModelVersion.objects.filter(pk=version_id, status=GoalModelVersion.Status.TRAINING).update(
-        status=GoalModelVersion.Status.FAILED, error=error[:2000], trained_at=None
-    )
+    with transaction.atomic():
+        failed = GoalModelVersion.objects.filter(
+            pk=version_id, status=GoalModelVersion.Status.TRAINING
+        ).update(status=GoalModelVersion.Status.FAILED, error=error[:2000], trained_at=None)
+        if failed:
+            _trained_event(version_id)
 
 
 def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
@@ -188,6 +226,7 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
                 error="",
                 trained_at=timezone.now(),
             )
+            _trained_event(version.pk)
     # None if someone deleted the version meanwhile (the admin may)
     return GoalModelVersion.objects.defer("parameters").filter(pk=version.pk).first()
 

@@ -17,6 +17,7 @@ from django.db import IntegrityError, transaction
 from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient
+from crowdplatform.core.errors import Conflict, Forbidden
 from crowdplatform.labels.events import CallbackUrlRejected, callback_url_check
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label, name_validator
 from crowdplatform.media.images import ImageRejected, VerifiedImage
@@ -27,7 +28,11 @@ MAX_MIN_MATCHES = 10_000
 MAX_ATTRIBUTES = 256
 
 
-class LabelConflict(Exception):
+class GroupNotYours(Forbidden):
+    """The client may not write to this group (unverified, or not its owner)."""
+
+
+class LabelConflict(Conflict):
     """The label's status forbids the change (e.g. withdrawing an accepted label)."""
 
 
@@ -130,7 +135,7 @@ def attribute_group_create(
     group may not take the name of a platform group (names then stay unambiguous).
     """
     if owner is not None and not owner.verified:
-        raise PermissionError("Only verified robot clients may create attribute groups.")
+        raise GroupNotYours("Only verified robot clients may create attribute groups.")
     name = (name or "").strip()
     try:
         name_validator(name)
@@ -285,9 +290,9 @@ def ground_truth_create(
     """A known label seeding ``group`` (platform ground truth, or a verified owner's)."""
     if owner is None:
         if group.owner_id is not None:
-            raise PermissionError("Platform ground truth goes into platform groups.")
+            raise GroupNotYours("Platform ground truth goes into platform groups.")
     elif group.owner_id != owner.pk or not owner.verified:
-        raise PermissionError("Only the group's verified owner may add ground truth.")
+        raise GroupNotYours("Only the group's verified owner may add ground truth.")
     resolved = attribute_resolve(group=group, ref=attribute, field="attribute")
     stored, box = _image_and_box(client=owner, image=image, upload=upload, bbox=bbox)
     return Label.objects.create(

@@ -251,3 +251,32 @@ def test_a_training_that_hits_the_soft_time_limit_is_marked_failed(demos, monkey
     assert version.status == "failed" and version.error.startswith("timed out after")
     assert goal_model_train_task.acks_late is True
     assert goal_model_train_task.soft_time_limit < goal_model_train_task.time_limit
+
+
+def test_the_robot_that_asked_is_told_when_training_is_done(
+    demos, robot, django_capture_on_commit_callbacks
+):
+    """goal_model.trained goes to the requesting robot's webhook_url (and to nobody else)."""
+    from rest_framework.test import APIClient
+
+    from crowdplatform.webhooks.models import WebhookDelivery
+
+    client, token = robot
+    client.webhook_url = "http://127.0.0.1:9/events"
+    client.save(update_fields=["webhook_url"])
+    api = APIClient()
+    api.credentials(HTTP_AUTHORIZATION=f"Token {token}")
+    with django_capture_on_commit_callbacks(execute=True):
+        assert api.post("/api/v1/imitation/train/", {}, format="json").status_code == 202
+    delivery = WebhookDelivery.objects.get(event="goal_model.trained")
+    assert delivery.client_id == client.pk and delivery.url == client.webhook_url
+    version = GoalModelVersion.objects.get()
+    assert delivery.subject == f"goal_model:{version.version}"
+    assert '"status":"ready"' in delivery.body
+
+
+def test_no_webhook_url_no_training_event(demos, robot):
+    services.goal_model_train(requested_by=None)
+    from crowdplatform.webhooks.models import WebhookDelivery
+
+    assert not WebhookDelivery.objects.exists()
