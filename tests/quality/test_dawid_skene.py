@@ -8,8 +8,8 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from crowdplatform.quality.dawid_skene import DawidSkene, encode_answers
-from tests.quality.dawid_skene_reference import loop_reference
+from crowdplatform.quality.dawid_skene import DawidSkene, encode_answers, encode_columns
+from tests.quality.dawid_skene_reference import loop_reference, loop_reference_elbo
 
 IntArray = npt.NDArray[np.intp]
 
@@ -93,7 +93,13 @@ def test_shapes_and_probabilities() -> None:
 
 def test_fit_returns_self_and_keeps_hyper_parameters() -> None:
     est = DawidSkene(n_iter=7, tol=1e-3, smoothing=0.5)
-    assert est.get_params() == {"n_classes": None, "n_iter": 7, "tol": 1e-3, "smoothing": 0.5}
+    assert est.get_params() == {
+        "n_classes": None,
+        "n_iter": 7,
+        "tol": 1e-3,
+        "smoothing": 0.5,
+        "stopping": "log_likelihood",
+    }
     assert not hasattr(est, "posterior_")
     assert est.fit(np.array([[0, 0, 0], [0, 1, 1]])) is est
     assert est.n_classes_ == 2 and est.n_items_ == 1 and est.n_workers_ == 2
@@ -132,7 +138,9 @@ def test_bad_input_is_refused(bad: npt.NDArray[np.generic]) -> None:
         DawidSkene(n_classes=3).fit(bad)
 
 
-@pytest.mark.parametrize("params", [{"n_iter": 0}, {"smoothing": 0.0}, {"tol": -1.0}])
+@pytest.mark.parametrize(
+    "params", [{"n_iter": 0}, {"smoothing": -0.1}, {"tol": -1.0}, {"stopping": "patience"}]
+)
 def test_bad_hyper_parameters_are_refused_at_fit(params: dict[str, float]) -> None:
     est = DawidSkene(**params)  # type: ignore[arg-type]
     with pytest.raises(ValueError):
@@ -159,3 +167,182 @@ def test_vectorised_em_equals_a_plain_loop_implementation() -> None:
     post, conf = loop_reference(answers, 3, 25, 1e-9, 0.1)
     assert np.allclose(model.posterior_, np.array(post), atol=1e-10)
     assert np.allclose(model.confusion_, np.array(conf), atol=1e-10)
+
+
+# --- the unsmoothed estimator with the ELBO stopping rule (crowd-kit's) -----------------
+
+
+def test_unsmoothed_elbo_em_equals_a_plain_loop_implementation() -> None:
+    answers, _ = planted(seed=8, accuracies=[0.9, 0.7, 0.4, 0.34, 0.6], n_items=30, per_item=3)
+    model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-7).fit(answers)
+    post, conf, iterations = loop_reference_elbo(answers, 3, 100, 1e-7)
+    assert model.n_iter_ == iterations
+    assert np.allclose(model.posterior_, np.array(post), atol=1e-9)
+    assert np.allclose(model.confusion_, np.array(conf), atol=1e-9)
+    # a label a worker never gave has probability 0, the others are positive
+    given = np.zeros((5, 3), dtype=bool)
+    given[answers[:, 1], answers[:, 2]] = True
+    assert ((model.confusion_ > 0) == given[:, None, :]).all()
+    # the ELBO never decreases (EM) and stopping happened when it improved < tol
+    steps = np.diff(model.history_)
+    assert (steps > -1e-12).all()
+    assert model.converged_ and steps[-1] < 1e-7
+
+
+def test_stopping_rule_is_the_elbo_tolerance() -> None:
+    answers, _ = planted(seed=9, accuracies=[0.9, 0.7, 0.5, 0.4], n_items=60, per_item=3)
+    loose = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-2).fit(answers)
+    tight = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-9).fit(answers)
+    assert loose.n_iter_ < tight.n_iter_
+    assert loose.n_iter_ == loop_reference_elbo(answers, 3, 100, 1e-2)[2]
+    capped = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=0.0, n_iter=4)
+    assert capped.fit(answers).n_iter_ == 4 and not capped.converged_
+
+
+@pytest.mark.parametrize("stopping", ["log_likelihood", "elbo"])
+def test_known_truths_are_clamped_and_teach_the_confusions(stopping: str) -> None:
+    # most workers swap the two classes on purpose: the majority (and EM started from
+    # it) is wrong; a fifth of the items with known truth reveals the swap
+    rng = np.random.default_rng(21)
+    truth = rng.integers(0, 2, 200)
+    rows = []
+    for i in range(200):
+        for w in rng.choice(5, size=3, replace=False):
+            right = rng.random() < 0.9
+            swapped = w < 4
+            rows.append((i, w, int(truth[i]) if right != swapped else 1 - int(truth[i])))
+    answers = np.array(rows)
+    gold = {i: int(truth[i]) for i in range(0, 200, 5)}
+    free = DawidSkene(n_classes=2, stopping=stopping).fit(answers)  # type: ignore[arg-type]
+    clamped = DawidSkene(n_classes=2, stopping=stopping).fit(  # type: ignore[arg-type]
+        answers, known_labels=gold
+    )
+    known_rows = np.array(sorted(gold))
+    assert (clamped.posterior_[known_rows, truth[known_rows]] == 1.0).all()
+    others = np.setdiff1d(np.arange(200), known_rows)
+    assert float(np.mean(free.labels_[others] == truth[others])) < 0.3
+    assert float(np.mean(clamped.labels_[others] == truth[others])) > 0.9
+    assert (clamped.confusion_[:4, 0, 1] > 0.7).all()  # the swap, learnt
+    # the same clamp given as an array of -1 / class
+    as_array = np.full(200, -1)
+    as_array[known_rows] = truth[known_rows]
+    again = DawidSkene(n_classes=2, stopping=stopping).fit(  # type: ignore[arg-type]
+        answers, known_labels=as_array
+    )
+    assert np.allclose(again.posterior_, clamped.posterior_)
+
+
+def test_known_truths_match_the_loop_reference() -> None:
+    answers, truth = planted(seed=12, accuracies=[0.9, 0.6, 0.4, 0.34], n_items=30, per_item=3)
+    gold = {0: int(truth[0]), 7: int((truth[7] + 1) % 3), 11: int(truth[11])}
+    model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-8).fit(
+        answers, known_labels=gold
+    )
+    post, conf, iterations = loop_reference_elbo(answers, 3, 100, 1e-8, known=gold)
+    assert model.n_iter_ == iterations
+    assert np.allclose(model.posterior_, np.array(post), atol=1e-9)
+    assert np.allclose(model.confusion_, np.array(conf), atol=1e-9)
+    assert model.labels_[7] == gold[7]  # a known truth wins even against the answers
+
+
+@pytest.mark.parametrize("strategy", ["addition", "assign"])
+def test_initial_confusion_from_a_prior_fit(strategy: str) -> None:
+    answers, truth = planted(seed=13, accuracies=[0.9, 0.6, 0.4, 0.34], n_items=30, per_item=3)
+    initial = np.zeros((4, 3, 3))
+    initial[0] = np.eye(3) * 20 + 1  # worker 0 known to be good
+    initial[3] = 5.0  # worker 3 known to answer at random
+    model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-8).fit(
+        answers,
+        initial_confusion=initial,
+        initial_strategy=strategy,  # type: ignore[arg-type]
+    )
+    post, conf, iterations = loop_reference_elbo(
+        answers, 3, 100, 1e-8, initial=initial.tolist(), strategy=strategy
+    )
+    assert model.n_iter_ == iterations
+    assert np.allclose(model.posterior_, np.array(post), atol=1e-9)
+    # the prior counts steer the start: one iteration from them differs from one without
+    once = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", n_iter=1)
+    steered = once.fit(
+        answers,
+        initial_confusion=initial,
+        initial_strategy=strategy,  # type: ignore[arg-type]
+    ).posterior_.copy()
+    assert not np.allclose(steered, once.fit(answers).posterior_)
+    with pytest.raises(ValueError):
+        DawidSkene(n_classes=3).fit(answers, initial_confusion=np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError):
+        DawidSkene(n_classes=3).fit(answers, initial_confusion=-initial)
+
+
+def test_bad_known_labels_are_refused() -> None:
+    answers = np.array([[0, 0, 0], [1, 1, 1]])
+    with pytest.raises(ValueError):
+        DawidSkene(n_classes=2).fit(answers, known_labels={5: 0})
+    with pytest.raises(ValueError):
+        DawidSkene(n_classes=2).fit(answers, known_labels={0: 2})
+    with pytest.raises(ValueError):
+        DawidSkene(n_classes=2).fit(answers, known_labels=[0, 0, 0])
+
+
+def test_duplicate_and_unsorted_answers_count_like_the_sorted_ones() -> None:
+    answers, _ = planted(seed=14, accuracies=[0.9, 0.6, 0.5], n_items=40, per_item=2)
+    doubled = np.concatenate([answers, answers[:10]])
+    shuffled = doubled[np.random.default_rng(0).permutation(len(doubled))]
+    a = DawidSkene(n_classes=3, n_iter=30, tol=0.0).fit(doubled)
+    b = DawidSkene(n_classes=3, n_iter=30, tol=0.0).fit(shuffled)
+    assert np.allclose(a.posterior_, b.posterior_, atol=1e-12)
+    post, _ = loop_reference(doubled, 3, 30, 0.0, 0.01)
+    assert np.allclose(a.posterior_, np.array(post), atol=1e-10)
+
+
+def test_many_answers_per_item_do_not_overflow() -> None:
+    # 400 unanimous answers: log-likelihoods far beyond exp's range
+    answers = np.array([[i, w, i % 2] for i in range(4) for w in range(400)])
+    model = DawidSkene(n_classes=2, smoothing=0.0, stopping="elbo").fit(answers)
+    assert np.isfinite(model.posterior_).all()
+    assert model.labels_.tolist() == [0, 1, 0, 1]
+
+
+# --- vectorised encoding ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "ids",
+    [
+        [7, 3, 7, 9, 3, 1000],  # integers, a compact range
+        [10**12, 5, 10**12, -3],  # a wide range
+        [1, 2, 2, 3, 3, 3],  # sorted
+        ["b", "a", "b", "c"],
+        [1, "1", 1, "x"],  # mixed: 1 and "1" stay different
+        [(1, "a"), (2, "b"), (1, "a")],  # tuple ids
+    ],
+)
+def test_encode_columns_maps_ids_like_a_dict_in_order_of_first_use(ids: list[object]) -> None:
+    n = len(ids)
+    triples, items, workers, labels = encode_columns(ids, ids[::-1], ids)
+    for col, got in ((0, items), (2, labels)):
+        expect: dict[object, int] = {}
+        codes = [expect.setdefault(v, len(expect)) for v in ids]
+        assert triples[:, col].tolist() == codes
+        assert got == list(expect)
+    assert [workers[c] for c in triples[:, 1]] == ids[::-1]
+    assert triples.shape == (n, 3)
+    as_array = encode_columns(np.asarray(ids[:3] * 2), ids[:6], ids[:6]) if n >= 6 else None
+    if as_array is not None and isinstance(ids[0], int) and isinstance(ids[1], int):
+        assert as_array[1] == list(dict.fromkeys(ids[:3] * 2))
+
+
+def test_encode_columns_large_int_arrays_agree_with_the_tuple_encoder() -> None:
+    rng = np.random.default_rng(3)
+    items = rng.integers(100, 5000, 3000)
+    workers = rng.integers(0, 40, 3000)
+    labels = rng.integers(0, 3, 3000)
+    fast = encode_columns(items, workers, labels, classes=[2, 0, 1])
+    slow = encode_answers(
+        zip(items.tolist(), workers.tolist(), labels.tolist(), strict=True), classes=[2, 0, 1]
+    )
+    assert np.array_equal(fast[0], slow[0])
+    assert fast[1:] == slow[1:]
+    with pytest.raises(ValueError):
+        encode_columns([1, 2], [1], [1, 2])
