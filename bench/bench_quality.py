@@ -168,7 +168,10 @@ def compare_with_crowdkit(sizes: list[int], python: str) -> bool:
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             data_path = str(Path(tmp) / f"answers_{n}.npz")
-            np.savez(data_path, **synthetic(n))
+            answers = synthetic(n)
+            np.savez(
+                data_path, task=answers["task"], worker=answers["worker"], label=answers["label"]
+            )
             repeat = 3 if n <= 200_000 else 1
             ours, ours_labels = measure("ours", sys.executable, data_path, repeat)
             peer, peer_labels = measure("crowdkit", python, data_path, 1)

@@ -19,6 +19,23 @@ Rules chosen here (all parameters are arguments, so campaigns can configure them
   (same rating, same fully specified grid), so callers should apply it to answers with
   room for variation (outlines, free text, partially specified builds) or per HIT
   across different HITs, and exclude blank answers (``skip_blank=True``, default).
+* **Gold, by a confidence bound** (:func:`is_spammer_wilson`, the rule to use): a worker
+  is a spammer when they answered at least ``min_gold`` gold items (default 3) and the
+  Wilson upper bound (z = 1.96) of their gold accuracy is below ``max_upper`` (default
+  0.4): even the most favourable accuracy the data allows is poor. It is checked after
+  every gold answer; a worker who passes each gold item with probability 0.9 is blocked
+  with probability about 1e-6 over 200 gold answers (0.08 % at 0.7), while a random
+  clicker on rate gold (about 7 % chance to pass, see below) is caught within 20 gold
+  answers with probability about 0.98. For multiple-choice gold, where a random clicker
+  passes ``1/K`` of the time, raise ``max_upper`` (with 4 options: 0.6 catches 95 %
+  within 20 and blocks about 0.1 % of the 0.9 workers).
+* **Tolerant gold** (:func:`ratings_match`, :func:`score_gold_with`): a rate answer
+  matches a gold rating set when at least ``min_share`` (default 0.8, i.e. 8 of 10) of
+  its ratings are within ``tolerance`` (default 1) of the gold ratings. Exact comparison
+  of ten ratings declares honest raters spammers.
+* **New accounts** (:func:`account_trusted`): a new account's game matches count only
+  after it passed ``min_passed`` honeypots (default 3) with a pass share of at least
+  ``min_reliability`` (default 0.75).
 * **Blank work**: an answer is blank when it holds no content at all: ``None``, empty
   or whitespace-only strings, ``False``, numeric zero, and containers whose every
   element is blank (recursively; for mappings only the values count). A build grid of
@@ -33,22 +50,27 @@ import hashlib
 import json
 import math
 import numbers
-from collections.abc import Collection, Hashable, Iterable, Mapping, Set
+from collections.abc import Callable, Collection, Hashable, Iterable, Mapping, Sequence, Set
 from decimal import Decimal
 from fractions import Fraction
 from typing import Any, NamedTuple, TypeVar
 
 from crowdplatform.quality.majority import Threshold, as_fraction
+from crowdplatform.quality.wilson import Z_95, wilson_interval
 
 __all__ = [
     "GoldScore",
+    "account_trusted",
     "answer_digest",
     "canonical_answer",
     "duplicate_submissions",
     "gold_error_rate",
     "is_blank",
     "is_spammer",
+    "is_spammer_wilson",
+    "ratings_match",
     "score_gold",
+    "score_gold_with",
 ]
 
 W = TypeVar("W", bound=Hashable)
@@ -175,6 +197,153 @@ def is_spammer(
     if t < min_gold:
         return False
     return (t - c) * limit.denominator > limit.numerator * t
+
+
+def _check_count(name: str, value: int, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def is_spammer_wilson(
+    correct: int,
+    total: int,
+    *,
+    max_upper: float = 0.4,
+    min_gold: int = 3,
+    z: float = Z_95,
+) -> bool:
+    """Whether a gold record declares the worker a spammer, by a confidence bound.
+
+    Parameters
+    ----------
+    correct : int
+        Correct gold answers.
+    total : int
+        Gold answers.
+    max_upper : float, default 0.4
+        The worker is a spammer when the Wilson upper bound of their gold accuracy is
+        strictly below this, in (0, 1].
+    min_gold : int, default 3
+        Gold answers needed before any verdict (``>= 1``).
+    z : float, default 1.96
+        z-score of the Wilson interval.
+
+    Returns
+    -------
+    bool
+        ``total >= min_gold and wilson_interval(correct, total, z)[1] < max_upper``.
+    """
+    c, t = _check_record(correct, total)
+    _check_count("min_gold", min_gold, 1)
+    if not 0 < max_upper <= 1:
+        raise ValueError(f"max_upper must be in (0, 1], got {max_upper!r}")
+    if t < min_gold:
+        return False
+    return wilson_interval(c, t, z)[1] < max_upper
+
+
+def ratings_match(
+    answer: Sequence[float],
+    gold: Sequence[float],
+    *,
+    tolerance: float = 1,
+    min_share: Threshold = 0.8,
+) -> bool:
+    """Tolerant gold matching for rate answers.
+
+    Parameters
+    ----------
+    answer : sequence of numbers
+        The worker's ratings (e.g. ten models rated 1..5).
+    gold : sequence of numbers
+        The gold ratings, same length.
+    tolerance : float, default 1
+        A rating is right when ``|answer - gold| <= tolerance``.
+    min_share : float, Fraction, Decimal or int, default 0.8
+        Share of ratings that must be right, compared exactly (8 of 10 meets 0.8).
+
+    Returns
+    -------
+    bool
+        False when the lengths differ or a rating is missing (``None``).
+    """
+    share = as_fraction(min_share)
+    if not 0 <= share <= 1:
+        raise ValueError(f"min_share must be in [0, 1], got {min_share!r}")
+    if tolerance < 0:
+        raise ValueError(f"tolerance must be >= 0, got {tolerance!r}")
+    if len(answer) != len(gold) or not gold:
+        return False
+    right = 0
+    for a, g in zip(answer, gold, strict=True):
+        if a is None or isinstance(a, bool) or not isinstance(a, numbers.Real):
+            return False
+        right += abs(float(a) - float(g)) <= tolerance
+    return right * share.denominator >= share.numerator * len(gold)
+
+
+def score_gold_with(
+    answers: Mapping[K, Any],
+    gold: Mapping[K, Any],
+    match: Callable[[Any, Any], bool],
+) -> GoldScore:
+    """:func:`score_gold` with a per-kind matcher.
+
+    Parameters
+    ----------
+    answers, gold : Mapping[K, Any]
+        As for :func:`score_gold`.
+    match : callable (answer, gold) -> bool
+        E.g. :func:`ratings_match` for rate answers, a translation-invariant grid
+        comparison for build answers.
+
+    Returns
+    -------
+    GoldScore
+    """
+    correct = total = 0
+    for item, answer in answers.items():
+        if item in gold:
+            total += 1
+            correct += bool(match(answer, gold[item]))
+    return GoldScore(correct, total)
+
+
+def account_trusted(
+    passed: int,
+    seen: int,
+    *,
+    min_passed: int = 3,
+    min_reliability: Threshold = 0.75,
+) -> bool:
+    """Whether a (new) account's matches count: enough honeypots passed, reliably.
+
+    Parameters
+    ----------
+    passed : int
+        Honeypots the account matched correctly.
+    seen : int
+        Honeypots it matched at all (``passed <= seen``).
+    min_passed : int, default 3
+        Honeypots to pass before any match counts (``>= 0``).
+    min_reliability : float, Fraction, Decimal or int, default 0.75
+        Lowest pass share ``passed / seen``, compared exactly.
+
+    Returns
+    -------
+    bool
+        ``passed >= min_passed and passed / seen >= min_reliability`` (with nothing
+        seen and ``min_passed == 0``: True).
+    """
+    p, s = _check_record(passed, seen)
+    _check_count("min_passed", min_passed, 0)
+    limit = as_fraction(min_reliability)
+    if not 0 <= limit <= 1:
+        raise ValueError(f"min_reliability must be in [0, 1], got {min_reliability!r}")
+    if p < min_passed:
+        return False
+    return s == 0 or p * limit.denominator >= limit.numerator * s
 
 
 def _jsonable(value: Any) -> Any:
