@@ -196,7 +196,7 @@ def label_posterior(
     classes: Sequence[Hashable],
     skills: Mapping[P, PlayerSkill] | None = None,
     *,
-    prior: Sequence[float] | None = None,
+    prior: Sequence[float] | FloatArray | None = None,
     min_skill_answers: int = 10,
     default_reliability: float | None = None,
 ) -> tuple[FloatArray, list[float]]:
@@ -268,7 +268,7 @@ def decide(
     min_skilled: int = 1,
     min_skill_answers: int = 10,
     default_reliability: float | None = None,
-    prior: Sequence[float] | None = None,
+    prior: Sequence[float] | FloatArray | None = None,
 ) -> LabelDecision:
     """Label, confidence and acceptance of one request.
 
