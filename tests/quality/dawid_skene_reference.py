@@ -66,7 +66,7 @@ def loop_reference_elbo(
     known: dict[int, int] | None = None,
     initial: list[list[list[float]]] | None = None,
     strategy: str = "addition",
-) -> tuple[list[list[float]], list[list[list[float]]], int]:
+) -> tuple[list[list[float]], list[list[list[float]]], int, list[float]]:
     """Plain-Python unsmoothed Dawid–Skene with the ELBO stopping rule.
 
     Initial posterior: the majority-vote shares (known items one-hot); M-step: a
@@ -77,7 +77,8 @@ def loop_reference_elbo(
     with ``T' = max(T, CLIP)``, until it improves by less than ``tol``.
     ``initial[w][k][l]`` are prior counts for the first M-step ("addition": added;
     "assign": replace the counts of workers whose matrix is not all zero).
-    Returns the posterior, the confusion matrices ``[w][k][l]`` and the iterations.
+    Returns the posterior, the confusion matrices ``[w][k][l]``, the iterations and the
+    ELBO per answer of each iteration.
     """
     known = known or {}
     n_i = int(answers[:, 0].max()) + 1
@@ -127,6 +128,7 @@ def loop_reference_elbo(
     prior, conf = m_step(True)
     old = -math.inf
     iterations = 0
+    history: list[float] = []
     for _ in range(n_iter):
         iterations += 1
         for i in answered:
@@ -150,7 +152,8 @@ def loop_reference_elbo(
                 t = max(post[i][k], CLIP)
                 entropy -= t * math.log(t)
         new = (joint + entropy) / len(rows)
+        history.append(new)
         if new - old < tol:
             break
         old = new
-    return post, conf, iterations
+    return post, conf, iterations, history

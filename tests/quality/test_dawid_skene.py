@@ -175,7 +175,7 @@ def test_vectorised_em_equals_a_plain_loop_implementation() -> None:
 def test_unsmoothed_elbo_em_equals_a_plain_loop_implementation() -> None:
     answers, _ = planted(seed=8, accuracies=[0.9, 0.7, 0.4, 0.34, 0.6], n_items=30, per_item=3)
     model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-7).fit(answers)
-    post, conf, iterations = loop_reference_elbo(answers, 3, 100, 1e-7)
+    post, conf, iterations, _ = loop_reference_elbo(answers, 3, 100, 1e-7)
     assert model.n_iter_ == iterations
     assert np.allclose(model.posterior_, np.array(post), atol=1e-9)
     assert np.allclose(model.confusion_, np.array(conf), atol=1e-9)
@@ -195,6 +195,29 @@ def test_stopping_rule_is_the_elbo_tolerance() -> None:
     tight = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-9).fit(answers)
     assert loose.n_iter_ < tight.n_iter_
     assert loose.n_iter_ == loop_reference_elbo(answers, 3, 100, 1e-2)[2]
+
+
+def test_elbo_values_equal_the_loop_reference_with_near_certain_items() -> None:
+    # accurate workers and many answers: posteriors far below the 1e-10 clip, where the
+    # entropy term counts the clip, not T log T
+    answers, _ = planted(seed=15, accuracies=[0.99, 0.98, 0.97, 0.96], n_items=25, per_item=4)
+    model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-9).fit(answers)
+    assert (model.posterior_ < 1e-10).any()
+    _, _, iterations, history = loop_reference_elbo(answers, 3, 100, 1e-9)
+    assert model.n_iter_ == iterations
+    assert np.allclose(model.history_, history, rtol=0, atol=1e-13)
+
+
+def test_a_label_a_worker_never_gave_has_probability_zero_unsmoothed() -> None:
+    # worker 0 only ever answers 0; workers 1 and 2 use every label
+    answers = np.array(
+        [(i, 0, 0) for i in range(6)] + [(i, w, i % 3) for i in range(6) for w in (1, 2)]
+    )
+    model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo").fit(answers)
+    assert (model.confusion_[0, :, 1:] == 0).all()
+    assert np.allclose(model.confusion_[0, :, 0], 1.0)
+    post, conf, _, _ = loop_reference_elbo(answers, 3, 100, 1e-5)
+    assert np.allclose(model.confusion_, np.array(conf), atol=1e-12)
     capped = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=0.0, n_iter=4)
     assert capped.fit(answers).n_iter_ == 4 and not capped.converged_
 
@@ -238,7 +261,7 @@ def test_known_truths_match_the_loop_reference() -> None:
     model = DawidSkene(n_classes=3, smoothing=0.0, stopping="elbo", tol=1e-8).fit(
         answers, known_labels=gold
     )
-    post, conf, iterations = loop_reference_elbo(answers, 3, 100, 1e-8, known=gold)
+    post, conf, iterations, _ = loop_reference_elbo(answers, 3, 100, 1e-8, known=gold)
     assert model.n_iter_ == iterations
     assert np.allclose(model.posterior_, np.array(post), atol=1e-9)
     assert np.allclose(model.confusion_, np.array(conf), atol=1e-9)
@@ -256,7 +279,7 @@ def test_initial_confusion_from_a_prior_fit(strategy: str) -> None:
         initial_confusion=initial,
         initial_strategy=strategy,  # type: ignore[arg-type]
     )
-    post, conf, iterations = loop_reference_elbo(
+    post, conf, iterations, _ = loop_reference_elbo(
         answers, 3, 100, 1e-8, initial=initial.tolist(), strategy=strategy
     )
     assert model.n_iter_ == iterations

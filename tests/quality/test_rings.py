@@ -106,6 +106,27 @@ def test_honest_workers_who_share_the_crowds_mistakes_are_not_a_ring() -> None:
     assert find_rings(answers, consensus) == []
 
 
+def test_a_pair_that_agrees_only_now_and_then_is_left_to_the_skill_estimate() -> None:
+    # two poor workers: right on 8 of 20 shared tasks, the same wrong answer on 6, and
+    # different wrong answers on 6 -- agreement 0.7 with each other, 0.4 with everybody
+    truth = np.zeros(20, dtype=np.intp)
+    rows = [(i, w, 0) for i in range(20) for w in range(2, 6)]  # the crowd: all right
+    for i in range(20):
+        if i < 8:
+            pair = (0, 0)
+        elif i < 14:
+            pair = (1, 1)
+        else:
+            pair = (2, 3)
+        rows += [(i, 0, pair[0]), (i, 1, pair[1])]
+    answers = np.array(rows)
+    (p,) = [q for q in pair_agreements(answers, truth) if (q.u, q.v) == (0, 1)]
+    assert p.agreement == pytest.approx(0.7) and p.excess == pytest.approx(0.3)
+    assert p.joint_deviations == 6
+    assert find_rings(answers, truth) == []  # agreement below 0.8: not a ring
+    assert [r.members for r in find_rings(answers, truth, min_agreement=0.7)] == [(0, 1)]
+
+
 def test_removing_the_ring_and_refitting_recovers_the_attacked_tasks() -> None:
     answers, truth, _, attacked = planted_ring(seed=4)
     consensus = DawidSkene(n_classes=4).fit(answers).labels_
