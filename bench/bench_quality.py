@@ -172,9 +172,9 @@ def compare_with_crowdkit(sizes: list[int], python: str) -> bool:
             np.savez(
                 data_path, task=answers["task"], worker=answers["worker"], label=answers["label"]
             )
-            repeat = 3 if n <= 200_000 else 1
+            repeat = 3 if n <= 200_000 else 1  # best of three for both, or one run each
             ours, ours_labels = measure("ours", sys.executable, data_path, repeat)
-            peer, peer_labels = measure("crowdkit", python, data_path, 1)
+            peer, peer_labels = measure("crowdkit", python, data_path, repeat)
             same_tasks = np.array_equal(ours_labels[0], peer_labels[0])
             agree = float(np.mean(ours_labels[1] == peer_labels[1])) if same_tasks else 0.0
             all_same &= same_tasks and agree == 1.0

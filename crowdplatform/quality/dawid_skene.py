@@ -78,7 +78,8 @@ Stopping = Literal["log_likelihood", "elbo"]
 def _factorize_small_ints(arr: npt.NDArray[np.integer[Any]]) -> tuple[IntArray, list[Any]] | None:
     """Codes in order of first use for integers in a compact range, in O(n).
 
-    ``None`` when the range is too wide for a lookup table (then sort instead).
+    ``None`` when the range is too wide for a lookup table (then sort instead). With
+    few distinct values (workers, labels) the first uses are found in a short prefix.
     """
     n = arr.size
     low, high = int(arr.min()), int(arr.max())
@@ -93,23 +94,20 @@ def _factorize_small_ints(arr: npt.NDArray[np.integer[Any]]) -> tuple[IntArray, 
         np.not_equal(shifted[1:], shifted[:-1], out=starts[1:])
         codes = np.cumsum(starts, dtype=np.intp) - 1
         return codes, (shifted[starts] + low).tolist()
-    n_values = int(np.count_nonzero(np.bincount(shifted, minlength=span)))
-    # the shortest prefix holding every value (few distinct values: a short one)
-    prefix = max(4 * n_values, 1024)
-    prefix = n if 2 * prefix > n else prefix
+    prefix = min(n, 4096) if 8 * span <= n else n
     while True:
         head = shifted[:prefix]
         first = np.full(span, prefix, dtype=np.intp)
         np.minimum.at(first, head, np.arange(prefix, dtype=np.intp))
-        if prefix == n or int(np.count_nonzero(first < prefix)) == n_values:
-            break
-        prefix = min(n, 4 * prefix)
-    is_first = np.zeros(prefix, dtype=bool)
-    is_first[first[first < prefix]] = True
-    values = head[is_first]  # in order of first use, without a sort
-    rank = np.empty(span, dtype=np.intp)
-    rank[values] = np.arange(values.size, dtype=np.intp)
-    return rank[shifted], (values + low).tolist()
+        is_first = np.zeros(prefix, dtype=bool)
+        is_first[first[first < prefix]] = True
+        values = head[is_first]  # in order of first use, without a sort
+        rank = np.full(span, -1, dtype=np.intp)
+        rank[values] = np.arange(values.size, dtype=np.intp)
+        codes = rank[shifted]
+        if prefix == n or int(codes.min()) >= 0:  # every value seen in the prefix
+            return codes, (values + low).tolist()
+        prefix = min(n, 16 * prefix)
 
 
 def _object_array(values: list[Any]) -> npt.NDArray[Any]:
