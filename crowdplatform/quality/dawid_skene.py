@@ -27,7 +27,8 @@ are ours):
   ``stopping="elbo"``: M-step from the initial posterior, then E, M, check the
   evidence lower bound per answer
   ``(Σ_answers Σ_k T[i, k] (log π_w[k, l] + log prior[k]) - Σ_i Σ_k T log T) / n``
-  (``T`` clipped below at ``1e-10`` in the entropy) against ``tol``; the returned
+  (the prior term counted once per answer, as crowd-kit does; ``T`` clipped below at
+  ``1e-10`` in the entropy, answered items only) against ``tol``; the returned
   confusion matrices are then the M-step of the returned posterior.
   ``DawidSkene(smoothing=0, stopping="elbo", tol=1e-5)`` is the estimator of
   crowd-kit's ``DawidSkene`` (same initialisation, clipping, loss and stopping), which
@@ -45,9 +46,15 @@ are ours):
 
 The hot path is a sparse-matrix formulation: the answers form an
 ``(n_items, n_workers · K)`` count matrix ``C`` (one column per worker and given
-label), the E-step is ``C @ log π`` and the M-step ``Cᵀ @ T`` (scipy.sparse), plus a
-few numpy operations on ``(K, n_items)`` arrays. No Python loop over answers, items
-or workers.
+label), the E-step is ``C @ log π`` and the M-step ``Cᵀ @ T`` (scipy.sparse). ``C`` is
+cut into blocks of ``BLOCK_ITEMS`` items and one sweep per iteration runs, block by
+block, the E-step and at once that block's share of the next M-step, so the
+``(items, K)`` temporaries stay in cache. Rows are normalised around their mean (a
+cheap shift) rather than their maximum, with a fall-back for rows whose spread could
+overflow. Small reductions avoid BLAS: a threaded BLAS call on blocks this small is
+slow on a busy machine. No Python loop over answers, items or workers (only over
+blocks). Answer encoding (:func:`encode_columns`) is vectorised too: integer ids in a
+compact range in linear time, other orderable ids by one sort, mixed ids by a dict.
 """
 
 from __future__ import annotations

@@ -280,7 +280,8 @@ def decide(
         The attribute group's classes.
     skills : mapping player -> PlayerSkill, optional
     aggregation : {"weighted", "share"}, default "weighted"
-        Acceptance rule (module doc); ``"share"`` is seed 001's.
+        Acceptance rule (module doc); ``"share"`` is seed 001's (pass
+        ``per_player=None`` as well to count every match, as the paper does).
     min_matches : int, default 3
         Distinct players (weighted) or matches (share) needed, ``>= 0``.
     accept_confidence : float, Fraction, Decimal or int, default 0.95
