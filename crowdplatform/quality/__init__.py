@@ -13,8 +13,24 @@ dawid_skene
     :class:`DawidSkene` (EM estimator of true labels and worker confusion matrices),
     :func:`encode_answers`.
 spam
-    Gold-standard scoring and spammer verdicts, duplicate answers across accounts,
-    blank-work detection.
+    Gold-standard scoring and spammer verdicts (raw rate and Wilson upper bound),
+    tolerant rate gold, the new-account gate, duplicate answers, blank work.
+posterior
+    Skill-weighted label posteriors and acceptance decisions (``decide``; the paper's
+    ``share`` rule as an option), one match per player.
+rings
+    Accounts that agree with each other and with nobody else.
+overlap
+    Dynamic overlap (more answers until confident) and need-weighted request scheduling
+    with exact inclusion probabilities for the ETA.
+geometry, coco
+    Polygons, masks, outline consensus (IoU + Hungarian, pixel majority); COCO RLE.
+partition
+    Grouping consensus: signed graph, correlation clustering, adjusted Rand index.
+grading
+    Grade-set design, mean/interval, Bradley–Terry, winners and unusable groups.
+
+The heavier modules (scipy, OpenCV) are imported by name, not re-exported here.
 """
 
 from crowdplatform.quality.dawid_skene import DawidSkene, encode_answers

@@ -88,7 +88,9 @@ def test_an_atlas_tile_is_a_square_of_the_box():
     buf = io.BytesIO()
     img.save(buf, format="PNG")
     buf.seek(0)
-    tile = tile_fit(buf, [50, 0, 50, 50], size=32)
+    from django.core.files.base import ContentFile
+
+    tile = tile_fit(ContentFile(buf.getvalue(), name="x.png"), [50, 0, 50, 50], size=32)
     assert tile.size == (32, 32)
     assert tile.getpixel((16, 16)) == (255, 0, 0)
 
