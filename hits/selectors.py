@@ -266,15 +266,3 @@ def owned_by_requester(user: Any, prefix: str = "") -> Q:
     if user.is_superuser:
         return Q()
     return Q(**{f"{prefix}owner_user": user}) | Q(**{f"{prefix}owner_client__owner": user})
-
-
-def campaigns_of_requester(*, user: Any) -> QuerySet[Campaign]:
-    return Campaign.objects.filter(owned_by_requester(user))
-
-
-def approved_answers(*, campaign: Campaign) -> QuerySet[Assignment]:
-    return (
-        Assignment.objects.filter(hit__campaign=campaign, status=S.APPROVED)
-        .select_related("hit")
-        .order_by("hit_id", "reviewed_at", "id")
-    )
