@@ -23,6 +23,7 @@ import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 
+from hits.exports import spreadsheet_safe
 from hits.kinds import KindValidationError
 from hits.kinds.build import COLOURS, clean_grid, clean_part_names
 from hits.kinds.rate import collect_ratings, satisfaction
@@ -164,11 +165,6 @@ CSV_COLUMNS = (
 )
 
 
-def _spreadsheet_safe(value: str) -> str:
-    """Text a spreadsheet will not run as a formula (CSV injection)."""
-    return "'" + value if value[:1] in ("=", "+", "-", "@", "\t", "\r") else value
-
-
 def demonstrations_csv(demos: Iterable[Demonstration]) -> str:
     """CSV, one row per demonstration; ``grid`` is 81 digits row by row (``0`` empty,
     ``1`` red, ``2`` yellow, ``3`` green, ``4`` blue)."""
@@ -179,9 +175,9 @@ def demonstrations_csv(demos: Iterable[Demonstration]) -> str:
         writer.writerow(
             [
                 d.key,
-                _spreadsheet_safe(d.class_name),
-                _spreadsheet_safe(d.title),
-                *(_spreadsheet_safe(n) for n in d.part_names),
+                spreadsheet_safe(d.class_name),
+                spreadsheet_safe(d.title),
+                *(spreadsheet_safe(n) for n in d.part_names),
                 d.source,
                 "" if d.worker_id is None else d.worker_id,
                 d.campaign_id,

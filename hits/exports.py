@@ -1,4 +1,9 @@
-"""Result exports for requesters (admin actions): CSV and JSON files of assignments."""
+"""Result exports for requesters (admin actions): CSV and JSON files of assignments.
+
+Every text cell of a CSV export goes through :func:`spreadsheet_safe`, so a worker's
+answer or a title starting with ``=`` is shown as text, never run as a formula (CSV
+injection); the demonstrations export (:mod:`hits.datasets`) uses the same helper.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +19,18 @@ from django.http import HttpResponse
 from django.utils import timezone
 
 from .models import Assignment
+
+#: First characters that make a spreadsheet read a cell as a formula (OWASP, CSV injection).
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_safe(value: Any) -> Any:
+    """Text a spreadsheet will not run as a formula: a leading ``'`` before a risky first
+    character (spreadsheets hide it and show the text). Non-text values pass unchanged."""
+    if isinstance(value, str) and value.startswith(FORMULA_STARTS):
+        return "'" + value
+    return value
+
 
 EXPORTED_STATUSES = ("submitted", "approved", "rejected")
 COLUMNS = [
@@ -85,7 +102,7 @@ def export_csv(assignments: QuerySet[Assignment], *, stem: str = "results") -> H
             row[key] = json.dumps(row[key], separators=(",", ":"), ensure_ascii=False)
         for key in ("accepted_at", "submitted_at", "reviewed_at"):
             row[key] = row[key].isoformat() if row[key] else ""
-        writer.writerow(row)
+        writer.writerow({key: spreadsheet_safe(value) for key, value in row.items()})
     return download(buffer.getvalue(), stem, "csv", "text/csv")
 
 
