@@ -19,6 +19,7 @@ from django.template.response import TemplateResponse
 from django.urls import path, reverse
 from django.utils.html import format_html
 
+from crowdplatform.core.errors import ApplicationError
 from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
 
 from .datasets import demonstrations, demonstrations_csv, demonstrations_json
@@ -40,9 +41,11 @@ from .selectors import campaigns_with_progress, progress_of
 from .selectors import owned_by_requester as owned_filter
 from .services import (
     CampaignStateError,
+    campaign_create,
     campaign_finish,
     campaign_pause,
     campaign_publish,
+    campaign_update,
     hits_add,
     qualification_score_grant,
 )
@@ -91,6 +94,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
     readonly_fields = (
         "status",
         "owner_name",
+        "callback_url",
         "progress",
         "tools",
         "created_at",
@@ -129,6 +133,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
                 "fields": (
                     "status",
                     "owner_name",
+                    "callback_url",
                     "progress",
                     "tools",
                     "created_at",
@@ -159,9 +164,27 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
         }
 
     def save_model(self, request, obj: Campaign, form, change: bool) -> None:
-        if not change and obj.owner_user_id is None and obj.owner_client_id is None:
-            obj.owner_user = request.user
-        super().save_model(request, obj, form, change)
+        """Write through the services (the form ran the same checks); a new campaign
+        belongs to the requester who made it."""
+        fields = form.service_fields()
+        if change:
+            saved = campaign_update(campaign=obj, **fields)
+        else:
+            saved = campaign_create(**fields, owner_user=request.user)
+        # The admin goes on with ``obj`` (inlines, the log entry, the redirect).
+        for field in Campaign._meta.concrete_fields:
+            setattr(obj, field.attname, getattr(saved, field.attname))
+        obj._state.adding = False
+        obj._state.db = saved._state.db
+
+    def changeform_view(self, request, object_id=None, form_url="", extra_context=None):
+        """A refusal the form could not foresee (e.g. the campaign was published while
+        the form was open) rolls the whole save back and says why."""
+        try:
+            return super().changeform_view(request, object_id, form_url, extra_context)
+        except ApplicationError as exc:
+            self.message_user(request, f"Not saved: {exc.detail}", messages.ERROR)
+            return redirect(request.get_full_path())
 
     @admin.display(description="owner")
     def owner_name(self, obj: Campaign) -> str:

@@ -1,13 +1,17 @@
 """Robot REST API for campaigns (robot clients only; a client sees only its own campaigns).
 
 * ``POST /api/v1/campaigns/`` -- create a campaign with its HITs (validated by the kind;
-  400 naming the field, e.g. ``payloads[3].cells``), optionally published at once;
+  400 naming the field, e.g. ``payloads[3].cells``), optionally published at once; with a
+  ``callback_url`` the client is told of submitted assignments and of the campaign's end
+  (webhooks ``assignment.submitted`` and ``campaign.finished``, :mod:`hits.events`);
 * ``GET /api/v1/campaigns/`` and ``/{id}/`` -- campaigns with their progress;
 * ``POST /api/v1/campaigns/{id}/publish/``, ``/pause/``, ``/finish/``;
 * ``GET /api/v1/campaigns/{id}/results/`` -- approved answers per HIT and the kind's
   aggregate (paginated by HIT; ``?include_gold=1`` adds the gold HITs).
 
-Another client's campaign is a 404; no token is a 401; a browser session is a 403.
+Another client's campaign is a 404; no token is a 401; a browser session is a 403. Domain
+errors (a refused transition) are answered by the one exception handler
+(``crowdplatform.core.api``): 409 ``{"detail", "code"}``.
 """
 
 from __future__ import annotations
@@ -33,7 +37,6 @@ from .serializers import (
     DetailSerializer,
 )
 from .services import (
-    CampaignStateError,
     campaign_create,
     campaign_finish,
     campaign_pause,
@@ -91,11 +94,10 @@ class CampaignViewSet(
         return super().retrieve(request, *args, **kwargs)
 
     def _transition(self, service) -> Response:
+        """A refused transition raises CampaignStateError: the exception handler answers
+        409 ``{"detail", "code"}``."""
         campaign = self.get_object()
-        try:
-            service(campaign=campaign)
-        except CampaignStateError as exc:
-            return Response({"detail": str(exc)}, status=status.HTTP_409_CONFLICT)
+        service(campaign=campaign)
         return self._detail(campaign)
 
     @extend_schema(

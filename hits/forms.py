@@ -8,8 +8,17 @@ from typing import Any
 from django import forms
 from django.core.validators import MaxValueValidator, MinValueValidator
 
-from .kinds import KindValidationError, get_kind, kind_choices
+from crowdplatform.core.errors import ApplicationError
+
+from .kinds import KindValidationError, kind_choices
 from .models import Campaign, QualificationQuestion
+from .services.campaigns import (
+    LOCKED_AFTER_PUBLISHING,
+    CampaignFieldLocked,
+    ConfigDoesNotFitHits,
+    campaign_changes_clean,
+    kind_config_clean,
+)
 from .services.money import MAX_BONUS
 
 
@@ -58,8 +67,11 @@ DURATION_INVALID = "Enter a duration as [days] hours:minutes:seconds, e.g. 00:20
 
 
 class CampaignAdminForm(forms.ModelForm):
-    """The campaign form of the admin: the kind is a choice of the registered kinds and the
-    config is validated (and cleaned) by that kind."""
+    """The campaign form of the admin: the kind is a choice of the registered kinds; the
+    checks are the services' (:func:`hits.services.campaign_changes_clean`): the config is
+    cleaned by the kind and, on a change, must fit every HIT; the terms workers took the
+    HITs on cannot change after publishing. Each refusal is an error on its field. The
+    admin then writes through ``campaign_create`` / ``campaign_update``."""
 
     kind = forms.ChoiceField(choices=())
 
@@ -77,34 +89,65 @@ class CampaignAdminForm(forms.ModelForm):
         if self.instance.pk and self.instance.hits.exists():
             self.fields["kind"].disabled = True
             self.fields["kind"].help_text = "The kind cannot change once the campaign has HITs."
+        if self.instance.pk and (
+            self.instance.published_at is not None or self.instance.status != Campaign.Status.DRAFT
+        ):
+            for name in LOCKED_AFTER_PUBLISHING:
+                field = self.fields[name]
+                field.help_text = (
+                    f"{field.help_text} Fixed since the campaign was published.".strip()
+                )
+
+    def service_fields(self) -> dict[str, Any]:
+        """The cleaned values, named as the services take them."""
+        return {
+            name: self.cleaned_data[name]
+            for name in CAMPAIGN_FORM_FIELDS
+            if name in self.cleaned_data
+        }
+
+    def _kind_errors(self, exc: KindValidationError) -> None:
+        for field, message in exc.errors.items():
+            name = str(field).removeprefix("config.").removeprefix("config")
+            self.add_error("config", f"{name}: {message}" if name else str(message))
 
     def clean(self) -> dict[str, Any]:
         data = super().clean()
-        kind_name = data.get("kind")
-        if not kind_name:
+        if not data.get("kind"):
             return data
-        config = data.get("config") or {}
+        config = data.get("config")
+        if config is None:
+            config = data["config"] = {}
         if not isinstance(config, dict):
             self.add_error("config", "The config must be a JSON object.")
             return data
-        kind = get_kind(kind_name)
-        try:
-            data["config"] = kind.validate_config(config)
-        except KindValidationError as exc:
-            for field, message in exc.errors.items():
-                self.add_error("config", f"{field}: {message}")
+        if not self.instance.pk:
+            try:
+                data["config"] = kind_config_clean(kind_name=data["kind"], config=config)
+            except KindValidationError as exc:
+                self._kind_errors(exc)
             return data
-        if self.instance.pk and data["config"] != self.instance.config:
-            # The HITs were validated under the old config: they must fit the new one.
-            for hit in self.instance.hits.all()[:10_000]:
-                try:
-                    kind.validate_payload(hit.payload, data["config"])
-                except KindValidationError as exc:
-                    field, message = next(iter(exc.errors.items()))
-                    self.add_error(
-                        "config", f"HIT {hit.pk} does not fit this config: {field}: {message}"
-                    )
-                    break
+        stored = Campaign.objects.get(pk=self.instance.pk)
+        fields = self.service_fields()
+        try:
+            try:
+                changes = campaign_changes_clean(campaign=stored, changes=fields)
+            except CampaignFieldLocked as exc:
+                for name in exc.fields:
+                    self.add_error(name, exc.message_for(name))
+                # the other fields are checked too, so every error shows at once
+                rest = {k: v for k, v in fields.items() if k not in exc.fields}
+                changes = campaign_changes_clean(campaign=stored, changes=rest)
+        except ConfigDoesNotFitHits as exc:
+            for line in exc.lines():
+                self.add_error("config", line)
+        except KindValidationError as exc:
+            self._kind_errors(exc)
+        except ApplicationError as exc:
+            self.add_error(exc.field if exc.field in self.fields else None, exc.detail)
+        else:
+            if "config" in changes and "config" in data:
+                data["config"] = changes["config"]
         return data
 
 

@@ -94,6 +94,14 @@ class Campaign(models.Model):
         validators=[MinValueValidator(Decimal("0")), MaxValueValidator(Decimal("1"))],
         help_text="A worker whose gold error rate is above this is declared a spammer.",
     )
+    callback_url = models.URLField(
+        max_length=500,
+        blank=True,
+        help_text=(
+            "A robot client's campaign: where the platform POSTs its events "
+            "(assignment.submitted, campaign.finished); empty for none."
+        ),
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     published_at = models.DateTimeField(null=True, blank=True)
     expires_at = models.DateTimeField(null=True, blank=True)

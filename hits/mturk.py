@@ -20,6 +20,8 @@ from xml.sax.saxutils import escape
 from django.urls import reverse
 from django.utils import timezone
 
+from crowdplatform.core.errors import Conflict
+
 from .models import HIT, Campaign
 
 REGION = "us-east-1"  # MTurk's only region
@@ -37,7 +39,7 @@ MAX_LIFETIME = 365 * 86400
 MAX_AUTO_APPROVAL = 30 * 86400
 
 
-class MTurkPublishError(ValueError):
+class MTurkPublishError(Conflict, ValueError):
     """The campaign cannot be published on MTurk as it is."""
 
 

@@ -9,6 +9,7 @@ from typing import Any
 from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
+from crowdplatform.core import http
 from crowdplatform.core.api import RejectUnknownFields
 
 from .kinds import KindValidationError
@@ -63,6 +64,24 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
         child=RequirementSerializer(), required=False, default=list, max_length=20
     )
     publish = serializers.BooleanField(required=False, default=False)
+    callback_url = serializers.URLField(
+        required=False,
+        allow_blank=True,
+        default="",
+        max_length=500,
+        help_text=(
+            "Where the platform POSTs this campaign's events (assignment.submitted, "
+            "campaign.finished), signed with the client's webhook secret."
+        ),
+    )
+
+    def validate_callback_url(self, value: str) -> str:
+        if value:
+            try:
+                http.url_check(value, field="callback_url")
+            except http.UrlRejected as exc:
+                raise serializers.ValidationError(str(exc)) from None
+        return value
 
     def validate(self, attrs: dict[str, Any]) -> dict[str, Any]:
         """The kind validates config, payloads and gold answers; errors name the field,
@@ -115,6 +134,7 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
                 for r in d["requirements"]
             ],
             "publish": d["publish"],
+            "callback_url": d["callback_url"],
             **owner,
         }
 
@@ -146,6 +166,7 @@ class CampaignSerializer(serializers.ModelSerializer):
     progress = serializers.SerializerMethodField()
     requirements = RequirementOutSerializer(many=True, read_only=True)
     gold_hits = serializers.SerializerMethodField()
+    callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
     # Plain text, not an enum: "status" enums of other apps would collide in the schema.
     status = serializers.CharField(
         read_only=True, help_text="draft | published | paused | finished"
@@ -165,6 +186,7 @@ class CampaignSerializer(serializers.ModelSerializer):
             "lifetime_seconds",
             "auto_approval_delay_seconds",
             "config",
+            "callback_url",
             "status",
             "requirements",
             "progress",
@@ -224,3 +246,6 @@ class CampaignResultsSerializer(serializers.Serializer):
 
 class DetailSerializer(serializers.Serializer):
     detail = serializers.CharField()
+    code = serializers.CharField(
+        required=False, help_text="Stable, machine-readable (e.g. campaign_state)."
+    )

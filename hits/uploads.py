@@ -21,6 +21,8 @@ import io
 import json
 from typing import Any
 
+from crowdplatform.core.errors import InvalidInput
+
 from .services import HitItem
 
 MAX_BYTES = 5 * 1024 * 1024
@@ -29,7 +31,7 @@ META_COLUMNS = ("is_gold", "gold_answer")
 WRAPPER_KEYS = {"payload", "is_gold", "gold_answer"}
 
 
-class UploadError(ValueError):
+class UploadError(InvalidInput, ValueError):
     """The file itself cannot be read (not which payload is wrong: the kind says that)."""
 
 

@@ -24,13 +24,23 @@ from __future__ import annotations
 
 from typing import Any, Protocol, runtime_checkable
 
+from crowdplatform.core.errors import InvalidInput
 
-class KindValidationError(ValueError):
-    """Bad kind-specific input. ``errors`` maps a field name to a message (or list)."""
+
+class KindValidationError(InvalidInput, ValueError):
+    """Bad kind-specific input. ``errors`` maps a field name to a message (or list).
+
+    An :class:`~crowdplatform.core.errors.InvalidInput`: escaping into the API it is a
+    400 whose body names every field (``{"payloads[3].cells": ["..."]}``). Still a
+    ``ValueError`` for callers that catch that.
+    """
 
     def __init__(self, errors: dict[str, Any]) -> None:
         super().__init__("; ".join(f"{k}: {v}" for k, v in errors.items()))
         self.errors = errors
+
+    def body(self) -> dict[str, Any]:
+        return {k: v if isinstance(v, list) else [str(v)] for k, v in self.errors.items()}
 
 
 @runtime_checkable

@@ -14,6 +14,7 @@ from django.db import IntegrityError, transaction
 from django.utils import timezone
 
 from crowdplatform.quality.spam import is_blank
+from hits import events
 from hits.exceptions import HitRefused
 from hits.kinds import KindValidationError, get_kind
 from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
@@ -106,7 +107,8 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
 
     Raises HitRefused when the assignment is no longer accepted or its time is up (it
     is then marked expired), and KindValidationError for a bad or blank answer (the
-    assignment stays accepted, the worker can fix it).
+    assignment stays accepted, the worker can fix it). A robot client's campaign with a
+    ``callback_url`` is told (``assignment.submitted``) in the same transaction.
     """
     now = now or timezone.now()
     assignment = Assignment.objects.select_related("hit__campaign").get(pk=assignment.pk)
@@ -134,7 +136,8 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
             raise HitRefused("not_active", "This assignment is no longer active.")
         if hit.is_gold:
             gold_record(assignment=assignment)  # reads the submitted row itself
-    assignment.refresh_from_db()
+        assignment.refresh_from_db()
+        events.delivery_for_submission(assignment=assignment, campaign=campaign)
     return assignment
 
 

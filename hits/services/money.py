@@ -9,13 +9,14 @@ from decimal import Decimal
 
 from django.db import transaction
 
+from crowdplatform.core.errors import InvalidInput
 from hits.models import Assignment, LedgerEntry
 
 BONUSABLE = (Assignment.Status.SUBMITTED, Assignment.Status.APPROVED, Assignment.Status.REJECTED)
 MAX_BONUS = Decimal("1000.00")
 
 
-class BonusError(ValueError):
+class BonusError(InvalidInput, ValueError):
     """A bonus that cannot be paid (amount or assignment state)."""
 
 
