@@ -9,6 +9,9 @@ Every model that an admin page or an API shows has a rule in :data:`RULES`:
   requester when any path reaches them, and to a robot when any client path reaches it.
 * :data:`PLATFORM`: platform data (players' game records, workers' accounts) -- platform
   admins (superusers) only.
+* ``public:<path>`` (with owner paths): rows whose owner at ``<path>`` is empty are the
+  platform's (e.g. the platform's attribute groups) -- every staff user may look at them,
+  only platform admins may change them.
 * :data:`SHARED`: platform-wide read-only aggregates (the live ``c_m``, goal models
   trained on everyone's data) -- every staff user may look.
 
@@ -29,6 +32,7 @@ SHARED = "shared"
 
 _CLIENT = "client:"
 _USER = "user:"
+_PUBLIC = "public:"
 
 RULES: dict[str, tuple[str, ...] | str] = {
     "auth.user": PLATFORM,
@@ -40,8 +44,8 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "media.image": ("client:uploads__client",),
     "media.imageupload": ("client:client",),
     "webhooks.webhookdelivery": ("client:client",),
-    "labels.attributegroup": ("client:owner",),
-    "labels.attribute": ("client:group__owner",),
+    "labels.attributegroup": ("client:owner", "public:owner"),
+    "labels.attribute": ("client:group__owner", "public:group__owner"),
     "labels.label": ("client:owner",),
     "labels.labelattributecount": ("client:label__owner",),
     "labels.match": ("client:label__owner",),
@@ -88,21 +92,26 @@ def _join(path: str, tail: str) -> str:
     return f"{path}__{tail}" if path else tail
 
 
-def user_q(user: Any, model: type[Model] | Model) -> Q | None:
-    """What ``user`` may see of ``model`` as a filter; ``Q()`` for all, ``None`` for nothing."""
+def user_q(user: Any, model: type[Model] | Model, *, owned_only: bool = False) -> Q | None:
+    """What ``user`` may see of ``model`` as a filter; ``Q()`` for all, ``None`` for nothing.
+
+    ``owned_only`` leaves out the platform's public rows (what the user may change).
+    """
     if getattr(user, "is_superuser", False):
         return Q()
     rule = rule_of(model)
     if rule == SHARED:
-        return Q() if getattr(user, "is_staff", False) else None
+        return Q() if getattr(user, "is_staff", False) and not owned_only else None
     if rule == PLATFORM or not getattr(user, "is_authenticated", False):
         return None
     q = Q()
     for entry in rule:
         if entry.startswith(_CLIENT):
             q |= Q(**{_join(entry[len(_CLIENT) :], "owner"): user})
-        else:
+        elif entry.startswith(_USER):
             q |= Q(**{entry[len(_USER) :]: user})
+        elif not owned_only and getattr(user, "is_staff", False):
+            q |= Q(**{f"{entry[len(_PUBLIC) :]}__isnull": True})
     return q
 
 
@@ -139,6 +148,14 @@ def user_may_see(user: Any, obj: Model) -> bool:
     return visible_to_user(type(obj)._default_manager.filter(pk=obj.pk), user).exists()
 
 
+def user_owns(user: Any, obj: Model) -> bool:
+    """Whether ``user`` may change ``obj`` (their own or their robots'; not public rows)."""
+    q = user_q(user, obj, owned_only=True)
+    if q is None:
+        return False
+    return type(obj)._default_manager.filter(q, pk=obj.pk).exists()
+
+
 class TenantAdminMixin:
     """Admin mixin: lists, change pages and foreign-key choices show only what the
     signed-in requester may see; platform-only models are hidden from requesters."""
@@ -160,14 +177,16 @@ class TenantAdminMixin:
         return super().has_view_permission(request, obj)  # type: ignore[misc]
 
     def has_change_permission(self, request, obj=None) -> bool:
-        if self._platform_only(request) or (
-            rule_of(self.model) == SHARED and obj is not None and not request.user.is_superuser  # type: ignore[attr-defined]
-        ):
+        if self._platform_only(request):
             return False
+        if obj is not None and not user_owns(request.user, obj):
+            return False  # shared or public rows are read-only for requesters
         return super().has_change_permission(request, obj)  # type: ignore[misc]
 
     def has_delete_permission(self, request, obj=None) -> bool:
         if self._platform_only(request):
+            return False
+        if obj is not None and not user_owns(request.user, obj):
             return False
         return super().has_delete_permission(request, obj)  # type: ignore[misc]
 

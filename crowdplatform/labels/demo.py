@@ -102,6 +102,6 @@ def load(ctx) -> None:
         label_request_create(client=client, group=group, bbox=FULL, image=image, hints=hints)
         requested += 1
     ctx.say(
-        f"tilegame: groups stiffness and object-type; {added} ground-truth labels and "
+        f"labels: groups stiffness and object-type; {added} ground-truth labels and "
         f"{requested} open requests added."
     )

@@ -135,8 +135,12 @@ def test_a_requester_sees_only_their_own_robots_objects_in_every_admin(worlds):
             continue
         rule = tenancy.rule_of(model)
         everything = model._default_manager.all()
-        mine = everything.filter(tenancy.user_q(a["owner"], model) or tenancy.Q(pk__in=[]))
-        theirs = everything.filter(tenancy.user_q(b["owner"], model) or tenancy.Q(pk__in=[]))
+        mine = everything.filter(
+            tenancy.user_q(a["owner"], model, owned_only=True) or tenancy.Q(pk__in=[])
+        )
+        theirs = everything.filter(
+            tenancy.user_q(b["owner"], model, owned_only=True) or tenancy.Q(pk__in=[])
+        )
         if rule in (tenancy.PLATFORM,):
             assert (
                 browser.get(f"/admin/{model._meta.app_label}/{model._meta.model_name}/").status_code
@@ -189,3 +193,19 @@ def test_the_webhook_secret_is_not_shown_and_rotates_once(worlds):
     assert client.webhook_secret != old and client.webhook_secret in response.content.decode()
     again = browser.get(f"/admin/accounts/robotclient/{client.pk}/change/").content.decode()
     assert client.webhook_secret not in again
+
+
+def test_platform_groups_are_visible_to_requesters_but_read_only(worlds):
+    from crowdplatform.labels.models import AttributeGroup
+
+    (a, _) = worlds
+    platform = AttributeGroup.objects.get(owner__isnull=True)
+    browser = Client()
+    browser.force_login(a["owner"])
+    listing = browser.get("/admin/labels/attributegroup/").content.decode()
+    assert platform.name in listing and "group-a" in listing and "group-b" not in listing
+    page = browser.get(f"/admin/labels/attributegroup/{platform.pk}/change/")
+    assert page.status_code == 200 and 'name="_save"' not in page.content.decode()
+    post = browser.post(f"/admin/labels/attributegroup/{platform.pk}/change/", {"name": "hijacked"})
+    platform.refresh_from_db()
+    assert post.status_code == 403 and platform.name != "hijacked"
