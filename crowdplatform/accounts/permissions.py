@@ -36,3 +36,25 @@ class IsWorker(BasePermission):
     def has_permission(self, request, view) -> bool:
         user = request.user
         return bool(user and user.is_authenticated and not isinstance(request.auth, RobotToken))
+
+
+class IsVerifiedRobotClient(BasePermission):
+    """A robot client the platform has verified (may own attribute groups and ground truth).
+
+    With ``on_object=True`` the check waits for the object, so a stranger still gets the
+    404 of an object it cannot see rather than a 403 that reveals it exists.
+    """
+
+    message = "Only verified robot clients may do this."
+
+    def __init__(self, *, on_object: bool = False) -> None:
+        self.on_object = on_object
+
+    def _verified(self, request) -> bool:
+        return isinstance(request.auth, RobotToken) and bool(request.auth.client.verified)
+
+    def has_permission(self, request, view) -> bool:
+        return True if self.on_object else self._verified(request)
+
+    def has_object_permission(self, request, view, obj) -> bool:
+        return self._verified(request)

@@ -24,7 +24,7 @@ from rest_framework.decorators import action
 from rest_framework.parsers import FormParser, JSONParser, MultiPartParser
 from rest_framework.response import Response
 
-from crowdplatform.accounts.permissions import IsRobotClient
+from crowdplatform.accounts.permissions import IsRobotClient, IsVerifiedRobotClient
 from crowdplatform.accounts.selectors import robot_client_of
 from crowdplatform.labels import selectors, services
 from crowdplatform.labels.models import AttributeGroup, Label
@@ -187,15 +187,20 @@ class AttributeGroupViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, Ro
     def get_queryset(self):
         return selectors.attribute_groups_visible(client=self.client)
 
+    def get_permissions(self):
+        # creating a group, or adding ground truth to one, needs a verified robot
+        extra: list = []
+        if self.action == "create":
+            extra = [IsVerifiedRobotClient()]
+        elif self.action == "labels" and self.request.method == "POST":
+            extra = [IsVerifiedRobotClient(on_object=True)]
+        return [*super().get_permissions(), *extra]
+
     @extend_schema(
         request=AttributeGroupCreateSerializer, responses={201: AttributeGroupSerializer}
     )
     def create(self, request, *args, **kwargs):
         client = self.client
-        if client is None or not client.verified:
-            raise exceptions.PermissionDenied(
-                "Only verified robot clients may create attribute groups."
-            )
         form = AttributeGroupCreateSerializer(data=request.data)
         form.is_valid(raise_exception=True)
         data = form.validated_data
@@ -234,8 +239,6 @@ class AttributeGroupViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, Ro
         if request.method == "GET":
             page = self.paginate_queryset(selectors.ground_truth_of_group(group=group))
             return self.get_paginated_response(GroundTruthSerializer(page, many=True).data)
-        if not self.client.verified:
-            raise exceptions.PermissionDenied("Only verified robot clients may add ground truth.")
         context = {**self.get_serializer_context(), "group": group}
         form = GroundTruthCreateSerializer(data=request.data, context=context)
         form.is_valid(raise_exception=True)
