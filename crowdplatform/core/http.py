@@ -69,9 +69,11 @@ def _peer_check(sock: socket.socket) -> None:
         raise PrivatePeerRefused(f"the host connected to a private address ({address}).")
 
 
-class _PublicHTTPConnection(urllib3.connection.HTTPConnection):
+class _PublicPeerMixin:
+    """Checks the connected address before anything is sent (see the module docstring)."""
+
     def _new_conn(self) -> socket.socket:
-        sock = super()._new_conn()
+        sock = super()._new_conn()  # type: ignore[misc]
         try:
             _peer_check(sock)
         except PrivatePeerRefused:
@@ -80,15 +82,12 @@ class _PublicHTTPConnection(urllib3.connection.HTTPConnection):
         return sock
 
 
-class _PublicHTTPSConnection(urllib3.connection.HTTPSConnection):
-    def _new_conn(self) -> socket.socket:
-        sock = super()._new_conn()
-        try:
-            _peer_check(sock)
-        except PrivatePeerRefused:
-            sock.close()
-            raise
-        return sock
+class _PublicHTTPConnection(_PublicPeerMixin, urllib3.connection.HTTPConnection):
+    pass
+
+
+class _PublicHTTPSConnection(_PublicPeerMixin, urllib3.connection.HTTPSConnection):
+    pass
 
 
 class _PublicHTTPPool(urllib3.HTTPConnectionPool):
