@@ -11,7 +11,14 @@ demonstrations for every n in ``--sizes``, then scores the test split:
   part name predicted from the others, pooled over the four colours.
 
 It prints mean +- standard deviation over the splits and writes the curves to the PNG
-given by ``--out`` (default ``var/imitation_eval.png``). Progress (fits done, elapsed and
+given by ``--out`` (default ``var/imitation_eval.png``).
+
+``--generator`` picks the demonstrations: ``simple`` (two templates per class, the
+default) or ``procedural`` (:mod:`robots.sim.crowd_demos`, a simulated crowd; with
+``--specified partial`` the part names are the crowd's free text). The table ends with a
+``ceiling`` row and the plot with dotted lines: the accuracy the labels' noise allows
+(:func:`robots.sim.crowd_demos.accuracy_ceiling`, the Bayes-optimal predictor that knows
+what generated each demonstration). ``--quick`` runs small settings in seconds. Progress (fits done, elapsed and
 remaining time) goes to stderr, one rewritten line on a terminal, a line per tenth
 otherwise; ``--no-progress`` turns it off.
 """
@@ -30,7 +37,7 @@ import numpy as np
 from robots.imitation._grids import COLOURS, FloatArray
 from robots.imitation.features import extract_features
 from robots.imitation.goal_model import GoalModel
-from robots.imitation.synthetic import CLASSES, make_demonstrations
+from robots.imitation.synthetic import CLASSES, GENERATORS, generate
 
 __all__ = [
     "METRICS",
@@ -50,6 +57,8 @@ _LINE_COLOURS = {"class": "black", "all four": "grey", "missing": "black"}
 _LINE_COLOURS.update({c: c for c in COLOURS} | {f"missing {c}": c for c in COLOURS})
 _LINE_COLOURS["yellow"] = _LINE_COLOURS["missing yellow"] = "goldenrod"
 DEFAULT_SIZES = (25, 50, 100, 200, 400, 800)
+#: ``--quick``: demonstrations per class, training sizes and splits.
+QUICK_N_PER_CLASS, QUICK_SIZES, QUICK_SPLITS = 40, (25, 50, 100, 200), 3
 
 
 class ProgressLine:
@@ -166,8 +175,12 @@ def learning_curves(
     return {"sizes": used, "scores": scores}
 
 
-def format_table(curves: dict[str, Any]) -> str:
-    """The learning curves as a text table, ``mean±sd`` per metric and training size."""
+def format_table(curves: dict[str, Any], ceiling: dict[str, float] | None = None) -> str:
+    """The learning curves as a text table, ``mean±sd`` per metric and training size.
+
+    With ``ceiling`` (metric -> accuracy, :func:`robots.sim.crowd_demos.accuracy_ceiling`)
+    a last row ``ceiling`` gives the accuracy the labels' noise allows.
+    """
     width = 12
     lines = ["train".rjust(6) + "".join(f"  {name:<{width}}" for name in METRICS)]
     for j, size in enumerate(curves["sizes"]):
@@ -176,10 +189,17 @@ def format_table(curves: dict[str, Any]) -> str:
             column: FloatArray = curves["scores"][name][:, j]
             cells.append(f"  {f'{np.mean(column):.3f}±{np.std(column):.3f}':<{width}}")
         lines.append(f"{int(size):>6}" + "".join(cells))
+    if ceiling is not None:
+        lines.append("ceiling" + "".join(f" {ceiling[name]:<{width + 1}.3f}" for name in METRICS))
     return "\n".join(lines)
 
 
-def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> Path:
+def plot_curves(
+    curves: dict[str, Any],
+    out: Path,
+    title: str = "",
+    ceiling: dict[str, float] | None = None,
+) -> Path:
     """Write the curves as a two-panel PNG (Fig. 7 (a) and (b) of seed 000).
 
     Parameters
@@ -190,6 +210,9 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> Path:
         PNG file to write; missing parent directories are created.
     title : str, optional
         Figure title.
+    ceiling : dict, optional
+        Metric -> the accuracy the labels' noise allows, drawn as dotted lines ("class"
+        and "all four" in panel (a), "missing" in panel (b)).
 
     Returns
     -------
@@ -218,6 +241,17 @@ def plot_curves(curves: dict[str, Any], out: Path, title: str = "") -> Path:
                 color=_LINE_COLOURS[name],
                 linestyle="--" if name in ("all four", *MISSING_BY_COLOUR) else "-",
             )
+        for name in (
+            n for n in names if ceiling is not None and n in ("class", "all four", "missing")
+        ):
+            assert ceiling is not None
+            ax.axhline(
+                ceiling[name],
+                color=_LINE_COLOURS[name],
+                linestyle=":",
+                linewidth=1.2,
+                label=f"ceiling ({name}) {ceiling[name]:.2f}",
+            )
         ax.set_xscale("log")
         ax.set_xticks(sizes, [str(int(v)) for v in sizes])
         ax.minorticks_off()
@@ -242,9 +276,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m robots.imitation.evaluate",
         description="Goal-model learning curves on SYNTHETIC demonstrations.",
     )
-    parser.add_argument("--n-per-class", type=int, default=120)
-    parser.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_SIZES))
-    parser.add_argument("--splits", type=int, default=10)
+    parser.add_argument("--n-per-class", type=int, default=None, help="default 120")
+    parser.add_argument("--sizes", type=int, nargs="+", default=None)
+    parser.add_argument("--splits", type=int, default=None, help="default 10")
+    parser.add_argument(
+        "--generator",
+        choices=GENERATORS,
+        default="simple",
+        help="simple: two templates per class; procedural: the simulated crowd",
+    )
+    parser.add_argument(
+        "--specified",
+        choices=("full", "partial"),
+        default="full",
+        help="procedural only: fully or partially specified build HITs",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"small settings unless given: {QUICK_N_PER_CLASS} per class, sizes "
+        f"{' '.join(map(str, QUICK_SIZES))}, {QUICK_SPLITS} splits",
+    )
     parser.add_argument("--alpha", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -252,26 +304,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
+    if args.generator == "simple" and args.specified != "full":
+        parser.error("--specified partial needs --generator procedural")
+    n_per_class = args.n_per_class or (QUICK_N_PER_CLASS if args.quick else 120)
+    sizes = args.sizes or list(QUICK_SIZES if args.quick else DEFAULT_SIZES)
+    splits = args.splits or (QUICK_SPLITS if args.quick else 10)
+
+    from robots.sim.crowd_demos import accuracy_ceiling
 
     start = time.perf_counter()
-    grids, classes, parts = make_demonstrations(args.n_per_class, random_state=args.seed)
+    data = generate(
+        n_per_class, random_state=args.seed, generator=args.generator, specified=args.specified
+    )
+    grids, classes, parts = data.grids, data.classes, data.parts
+    ceiling = accuracy_ceiling(classes, parts, data.oracle)
     curves = learning_curves(
         extract_features(grids),
         classes,
         parts,
-        args.sizes,
-        n_splits=args.splits,
+        sizes,
+        n_splits=splits,
         alpha=args.alpha,
         random_state=args.seed,
         progress=None if args.no_progress else ProgressLine(1, "goal-model fits"),
     )
+    mode = "" if args.generator == "simple" else f", {args.specified} specification"
     title = (
-        f"synthetic demonstrations: {len(grids)} ({len(CLASSES)} classes x "
-        f"{args.n_per_class}), {args.splits} random 80/20 splits, alpha={args.alpha:g}"
+        f"synthetic demonstrations ({args.generator}{mode}): {len(grids)} ({len(CLASSES)} "
+        f"classes x {n_per_class}), {splits} random 80/20 splits, alpha={args.alpha:g}"
     )
     print(title)
-    print(format_table(curves))
-    path = plot_curves(curves, args.out, title)
+    print(format_table(curves, ceiling))
+    print(
+        "ceiling: accuracy of the Bayes-optimal predictor that knows what generated each "
+        "demonstration (class and canonical part names; for spam only the colours used)"
+    )
+    path = plot_curves(curves, args.out, title, ceiling)
     print(f"plot: {path} ({time.perf_counter() - start:.1f} s)")
     return 0
 

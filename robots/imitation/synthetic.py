@@ -13,16 +13,38 @@ worker has a style:
 
 A few workers are spammers: their grids are random blocks with random labels. Every grid
 has at least one block, and at most 15 blocks of each colour (the paper's supply).
+
+This is the *simple* generator: two templates per class make most models of a class
+translated copies of each other, its synonym noise is applied to fully specified labels
+and its spam gets random classes, where the platform's spam keeps the HIT's class. The
+*procedural* generator, :func:`robots.sim.crowd_demos.crowd_demonstrations`, stands in for
+people far better (rule-drawn shapes, worker habits, free text only in partially
+specified HITs, spam that keeps the HIT's class, multi-account duplicate spam); choose it
+with ``generator="procedural"`` in :func:`make_demonstrations` or :func:`generate`. The
+simple one stays the default so that existing figures and fixtures do not move.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from robots.imitation._grids import MAX_BLOCKS_PER_COLOUR, N_COLOURS, SIDE, IntArray
 from robots.imitation.goal_model import StrArray
 
-__all__ = ["CLASSES", "PARTS", "make_demonstrations"]
+__all__ = [
+    "CLASSES",
+    "GENERATORS",
+    "OPTIONAL",
+    "PARTS",
+    "Generated",
+    "generate",
+    "make_demonstrations",
+]
+
+#: Generators :func:`generate` and :func:`make_demonstrations` know.
+GENERATORS = ("simple", "procedural")
 
 #: The paper's classes (eight of experiment 1 plus the scenario's tree).
 CLASSES = ("car", "person", "house", "flower", "fish", "snake", "turtle", "chick", "tree")
@@ -144,7 +166,7 @@ def _jitter(grid: IntArray, colour: int, rng: np.random.Generator) -> None:
 
 def _honest(
     name: str, worker: dict[str, float], rng: np.random.Generator
-) -> tuple[IntArray, list[str]]:
+) -> tuple[IntArray, list[str], list[str]]:
     template = TEMPLATES[name][0 if rng.random() < worker["variant"] else 1]
     if rng.random() < worker["mirror"]:
         template = template[:, ::-1]
@@ -161,10 +183,11 @@ def _honest(
     for _ in range(rng.poisson(worker["jitter"])):
         used = [k + 1 for k in range(N_COLOURS) if labels[k]]
         _jitter(grid, int(rng.choice(used)), rng)
+    truth = list(labels)
     for k, label in enumerate(labels):
         if label in SYNONYMS and rng.random() < worker["synonym"]:
             labels[k] = str(rng.choice(SYNONYMS[label]))
-    return grid.ravel(), labels
+    return grid.ravel(), labels, truth
 
 
 def _spam(rng: np.random.Generator) -> tuple[IntArray, str, list[str]]:
@@ -179,14 +202,31 @@ def _spam(rng: np.random.Generator) -> tuple[IntArray, str, list[str]]:
     return grid, str(rng.choice(CLASSES)), [str(rng.choice(v)) for v in vocab]
 
 
-def make_demonstrations(
+class Generated(NamedTuple):
+    """Labelled demonstrations and what generated each (for the accuracy ceiling)."""
+
+    grids: IntArray
+    """(N, 81) cell codes."""
+    classes: StrArray
+    """(N,) recorded class names."""
+    parts: StrArray
+    """(N, 4) recorded part names, ``""`` for an unused colour."""
+    oracle: StrArray
+    """(N,) what generated each grid: ``class|red|yellow|green|blue`` (the canonical
+    names drawn) for honest work, ``<spam>|`` and the colours used for spam; see
+    :func:`robots.sim.crowd_demos.accuracy_ceiling`."""
+
+
+def generate(
     n_per_class: int = 100,
     random_state: int | np.random.Generator | None = None,
     *,
-    n_workers: int = 20,
-    spam_rate: float = 0.05,
-) -> tuple[IntArray, StrArray, StrArray]:
-    """Draw synthetic labelled demonstrations of the nine classes.
+    generator: str = "simple",
+    specified: str = "full",
+    n_workers: int | None = None,
+    spam_rate: float | None = None,
+) -> Generated:
+    """Synthetic demonstrations of the nine classes with their generating labels.
 
     Parameters
     ----------
@@ -194,10 +234,73 @@ def make_demonstrations(
         Build requests per class (the paper posted 100 per class).
     random_state : int, numpy Generator or None
         Seed; the same seed gives the same demonstrations.
-    n_workers : int, default=20
-        Size of the synthetic worker pool; each request goes to a random worker.
-    spam_rate : float, default=0.05
-        Fraction of the workers (rounded) who are spammers: random grids, random labels.
+    generator : {"simple", "procedural"}, default="simple"
+        ``"simple"``: this module's two templates per class; ``"procedural"``:
+        :func:`robots.sim.crowd_demos.crowd_demonstrations` (in HIT order, not shuffled).
+    specified : {"full", "partial"}, default="full"
+        Procedural only: fully or partially specified build HITs.
+    n_workers : int, optional
+        Worker pool (default 20 for simple, ``CrowdConfig().n_workers`` for procedural).
+    spam_rate : float, optional
+        Simple: share of spamming workers (default 0.05); procedural: share of HITs
+        answered by spam (default ``CrowdConfig().spam_share``).
+
+    Returns
+    -------
+    Generated
+    """
+    if generator not in GENERATORS:
+        raise ValueError(f"generator must be one of {', '.join(GENERATORS)}")
+    if generator == "procedural":
+        from dataclasses import replace
+
+        from robots.sim.crowd_demos import CrowdConfig, crowd_demonstrations
+
+        config = CrowdConfig()
+        if n_workers is not None:
+            config = replace(config, n_workers=n_workers)
+        if spam_rate is not None:
+            config = replace(config, spam_share=spam_rate)
+        demos = crowd_demonstrations(
+            n_per_class, specified=specified, config=config, random_state=random_state
+        )
+        return Generated(demos.grids, demos.classes, demos.parts, demos.oracle_keys())
+    if specified != "full":
+        raise ValueError("the simple generator has fully specified labels only")
+    return _simple(
+        n_per_class,
+        random_state,
+        n_workers=20 if n_workers is None else n_workers,
+        spam_rate=0.05 if spam_rate is None else spam_rate,
+    )
+
+
+def make_demonstrations(
+    n_per_class: int = 100,
+    random_state: int | np.random.Generator | None = None,
+    *,
+    n_workers: int | None = None,
+    spam_rate: float | None = None,
+    generator: str = "simple",
+    specified: str = "full",
+) -> tuple[IntArray, StrArray, StrArray]:
+    """Draw synthetic labelled demonstrations of the nine classes.
+
+    ``generate(...)`` without the generating labels; see :func:`generate` for
+    ``generator`` and ``specified``.
+
+    Parameters
+    ----------
+    n_per_class : int, default=100
+        Build requests per class (the paper posted 100 per class).
+    random_state : int, numpy Generator or None
+        Seed; the same seed gives the same demonstrations.
+    n_workers : int, optional
+        Size of the synthetic worker pool (simple: default 20; each request goes to a
+        random worker).
+    spam_rate : float, optional
+        Simple: fraction of the workers (rounded, default 0.05) who are spammers: random
+        grids, random labels. Procedural: share of HITs answered by spam.
 
     Returns
     -------
@@ -208,6 +311,24 @@ def make_demonstrations(
     parts : ndarray of str, shape (9 * n_per_class, 4)
         Part names per colour; ``""`` for an unused colour.
     """
+    out = generate(
+        n_per_class,
+        random_state,
+        generator=generator,
+        specified=specified,
+        n_workers=n_workers,
+        spam_rate=spam_rate,
+    )
+    return out.grids, out.classes, out.parts
+
+
+def _simple(
+    n_per_class: int,
+    random_state: int | np.random.Generator | None,
+    *,
+    n_workers: int,
+    spam_rate: float,
+) -> Generated:
     if n_per_class < 1 or n_workers < 1 or not 0.0 <= spam_rate <= 1.0:
         raise ValueError("need n_per_class >= 1, n_workers >= 1 and 0 <= spam_rate <= 1")
     rng = np.random.default_rng(random_state)
@@ -223,20 +344,25 @@ def make_demonstrations(
         }
         for i in range(n_workers)
     ]
-    grids, classes, parts = [], [], []
+    grids, classes, parts, oracle = [], [], [], []
     for name in CLASSES:
         for w in rng.integers(0, n_workers, n_per_class):
             if workers[w]["spammer"]:
                 grid, label, labels = _spam(rng)
+                used = "".join("1" if (grid == k).any() else "0" for k in range(1, N_COLOURS + 1))
+                key = "<spam>|" + used
             else:
-                grid, labels = _honest(name, workers[w], rng)
+                grid, labels, truth = _honest(name, workers[w], rng)
                 label = name
+                key = "|".join([name, *truth])
             grids.append(grid)
             classes.append(label)
             parts.append(labels)
+            oracle.append(key)
     order = rng.permutation(len(grids))
-    return (
+    return Generated(
         np.stack(grids)[order],
         np.array(classes, dtype=str)[order],
         np.array(parts, dtype=str)[order],
+        np.array(oracle, dtype=str)[order],
     )
