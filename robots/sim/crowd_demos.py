@@ -348,6 +348,7 @@ def _beta(rng: np.random.Generator, mean: float, concentration: float = 6.0) -> 
 
 
 def _draw_worker(rng: np.random.Generator, cfg: CrowdConfig) -> WorkerStyle:
+    """A new account's habits. The spreads below are assumed (seed 000 gives none)."""
     return WorkerStyle(
         size=float(rng.beta(2.0, 2.0)),
         hollow=float(rng.choice([0.0, 0.1, 0.4])),
@@ -1338,6 +1339,8 @@ def _quality(traits: dict[str, float], skill: float, rng: np.random.Generator) -
 
 
 def _spam_grid(kind: str, allowed: Sequence[int], rng: np.random.Generator) -> IntArray:
+    """A spam answer: a straight line of 2..6 blocks of one colour ("minimal") or 3..30
+    blocks scattered at random ("scatter"), in the ``allowed`` colours (sizes assumed)."""
     grid: IntArray = np.zeros(N_CELLS, dtype=np.int64)
     colours = np.asarray(allowed, dtype=np.int64)
     if kind == "minimal":
@@ -1377,6 +1380,7 @@ def _labels(
     rng: np.random.Generator,
     style: WorkerStyle,
 ) -> tuple[list[str], str]:
+    """Part names and title as the platform records them (title shares assumed)."""
     used = [(grid == k).any() for k in range(1, N_COLOURS + 1)]
     if specified == "full":
         names = [n if u else "" for n, u in zip(PARTS[class_name], used, strict=True)]
@@ -1460,12 +1464,16 @@ def crowd_demonstrations(
     free = np.ones(n, dtype=bool)
     next_account = cfg.n_workers + cfg.n_spam_accounts
     next_operator = next_account
-    for size in _chunks(n_ring, rng) if n_ring else []:
+    for want in _chunks(n_ring, rng) if n_ring else []:
+        # one ring grid goes to HITs of one class (so that fully specified HITs accept it)
         by_class = [np.flatnonzero(free & (hit_class == c)) for c in classes]
-        options = [i for i, rows in enumerate(by_class) if rows.size >= size]
+        options = [i for i, rows in enumerate(by_class) if rows.size >= want]
+        options = options or [i for i, rows in enumerate(by_class) if rows.size >= 2]
         if not options:
             break
-        rows = rng.choice(by_class[int(rng.choice(options))], size=size, replace=False)
+        pool = by_class[int(rng.choice(options))]
+        size = min(want, pool.size)
+        rows = rng.choice(pool, size=size, replace=False)
         lo, hi = cfg.ring_accounts
         n_acc = max(size, int(rng.integers(lo, hi + 1)))
         ring_accounts = next_account + rng.choice(n_acc, size=size, replace=False)
