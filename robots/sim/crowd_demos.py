@@ -72,7 +72,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdplatform.core.grid import COLOURS, MAX_PER_COLOUR, N_CELLS, N_COLOURS, SIDE
-from robots.imitation.synthetic import CLASSES, OPTIONAL, PARTS
+from robots.imitation.vocabulary import CLASSES, OPTIONAL, PARTS
 
 __all__ = [
     "CLASSES",
