@@ -65,6 +65,7 @@ class HitKind(Protocol):
 
 
 _REGISTRY: dict[str, HitKind] = {}
+_BUILTIN_LOADED = False
 
 
 def register(kind: HitKind) -> HitKind:
@@ -75,18 +76,25 @@ def register(kind: HitKind) -> HitKind:
 
 
 def _load_builtin() -> None:
-    """Import the kind modules shipped with the platform (each registers itself)."""
+    """Import the kind modules shipped with the platform (each registers itself), once.
+
+    A flag, not an empty registry, says whether this ran: a module that imports one kind
+    directly (the admin imports ``build``) registers it before the others are loaded.
+    """
     import importlib
     import pkgutil
 
+    global _BUILTIN_LOADED
+    if _BUILTIN_LOADED:
+        return
+    _BUILTIN_LOADED = True
     for info in pkgutil.iter_modules(__path__):
         if not info.name.startswith("_"):
             importlib.import_module(f"{__name__}.{info.name}")
 
 
 def get_kind(name: str) -> HitKind:
-    if not _REGISTRY:
-        _load_builtin()
+    _load_builtin()
     try:
         return _REGISTRY[name]
     except KeyError:
@@ -97,6 +105,5 @@ def get_kind(name: str) -> HitKind:
 
 
 def kind_choices() -> list[tuple[str, str]]:
-    if not _REGISTRY:
-        _load_builtin()
+    _load_builtin()
     return [(k.name, k.label) for k in sorted(_REGISTRY.values(), key=lambda k: k.name)]
