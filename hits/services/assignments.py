@@ -20,6 +20,7 @@ from hits.kinds import KindValidationError, get_kind
 from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
 from hits.qualifications import describe, unmet_requirements, worker_record
 
+from .outline import outline_image_advance
 from .quality import gold_record, worker_is_blocked
 
 S = Assignment.Status
@@ -180,18 +181,23 @@ def assignment_approve(
             "reason": feedback[:500],
         },
     )
+    outline_image_advance(assignment=assignment)  # outline HITs: re-post the image or retire it
     return True
 
 
+@transaction.atomic
 def assignment_reject(*, assignment: Assignment, feedback: str, now=None) -> bool:
     """submitted -> rejected, with the reason shown to the worker. No reward."""
     now = now or timezone.now()
-    return (
+    rejected = (
         Assignment.objects.filter(pk=assignment.pk, status=S.SUBMITTED).update(
             status=S.REJECTED, reviewed_at=now, feedback=feedback
         )
         == 1
     )
+    if rejected:
+        outline_image_advance(assignment=assignment)  # a rejection may complete a round too
+    return rejected
 
 
 def assignments_auto_approve(*, now=None, limit: int = 1000) -> int:

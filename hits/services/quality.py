@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 from django.db import IntegrityError, transaction
@@ -75,10 +76,16 @@ def worker_unblock(*, block: WorkerBlock) -> None:
     WorkerBlock.objects.filter(pk=block.pk).delete()
 
 
-def gold_matches(*, kind_name: str, answer: Any, gold_answer: Any) -> bool:
+def gold_matches(
+    *, kind_name: str, answer: Any, gold_answer: Any, config: dict[str, Any] | None = None
+) -> bool:
+    """The kind's ``gold_match``; a kind whose ``gold_match`` takes ``config`` (e.g. an IoU
+    threshold the campaign sets) gets the campaign's."""
     kind = get_kind(kind_name)
     match = getattr(kind, "gold_match", None)
     if callable(match):
+        if config is not None and "config" in inspect.signature(match).parameters:
+            return bool(match(answer, gold_answer, config=config))
         return bool(match(answer, gold_answer))
     return canonical_answer(answer) == canonical_answer(gold_answer)
 
@@ -97,7 +104,10 @@ def gold_record(*, assignment: Assignment) -> GoldResult:
     assignment = Assignment.objects.select_related("hit__campaign", "worker").get(pk=assignment.pk)
     hit, campaign = assignment.hit, assignment.hit.campaign
     correct = gold_matches(
-        kind_name=campaign.kind, answer=assignment.answer, gold_answer=hit.gold_answer
+        kind_name=campaign.kind,
+        answer=assignment.answer,
+        gold_answer=hit.gold_answer,
+        config=campaign.config,
     )
     result, _ = GoldResult.objects.get_or_create(
         assignment=assignment,
