@@ -502,3 +502,40 @@ def test_coco_export_validates_with_pycocotools_and_round_trips(image, robot_cli
     evaluator.accumulate()
     precision = evaluator.eval["precision"][0, :, :, 0, -1]  # IoU 0.5, all recalls, classes
     assert np.allclose(precision[precision > -1], 1.0)
+
+
+# ---------------------------------------------------------------- through the robot API
+
+
+@pytest.mark.django_db
+def test_a_robot_creates_an_outline_campaign_and_reads_consensus_masks(robot_api, robot):
+    client, _ = robot
+    stored, _ = image_store(upload=png(), client=client)
+    body = {
+        "kind": "outline",
+        "title": "Outline my table",
+        "reward": "0.10",
+        "assignments_per_hit": 1,
+        "assignment_duration_seconds": 600,
+        "lifetime_seconds": 86400,
+        "auto_approval_delay_seconds": 3600,
+        "config": {"all_done_rule": "majority", "all_done_k": 3},
+        "payloads": [{"image_id": stored.pk}],
+        "publish": True,
+    }
+    bad_gold = {"payload": {"image_id": stored.pk}, "answer": answer(("bow", BOWTIE))}
+    refused = robot_api.post("/api/v1/campaigns/", {**body, "gold": [bad_gold]}, format="json")
+    assert refused.status_code == 400
+    assert any(k.endswith("polygons[0].points[0]") for k in refused.json()), refused.json()
+
+    created = robot_api.post("/api/v1/campaigns/", body, format="json")
+    assert created.status_code == 201, created.json()
+    hit = HIT.objects.get(campaign_id=created.json()["id"])
+    assert hit.payload["width"] == W and hit.payload["image_url"] == stored.file.url
+    row = _submitted(hit, UserFactory(), answer(("cup", SQUARE)))
+    assignment_approve(assignment=row)
+    results = robot_api.get(f"/api/v1/campaigns/{created.json()['id']}/results/").json()
+    (first,) = [r for r in results["results"] if r["hit_id"] == hit.pk]
+    (obj,) = first["aggregate"]["objects"]
+    assert obj["name"] == "cup" and obj["support"] == 1
+    assert np.array_equal(coco.decode(obj["mask"]), rasterize_polygon(SQUARE, H, W))
