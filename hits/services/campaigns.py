@@ -150,18 +150,30 @@ def hit_items_clean(
     items: list[HitItem],
     label: str = "payloads",
     first_index: int = 0,
+    owner_client: Any = None,
+    owner_user: Any = None,
 ) -> list[HitItem]:
     """Validate every item with the kind; all errors at once, named ``<label>[i].<field>``
     (``i`` counts from ``first_index``; uploads count rows from 1).
 
+    With an owner, a kind that checks ownership (``validate_payload_for_owner``, e.g. the
+    outline kind: a robot may show workers only images it uploaded) checks it too.
+
     Gold answers are validated like workers' answers, under ``<label>[i].gold_answer``.
     """
     kind = get_kind(kind_name)
+    for_owner = getattr(kind, "validate_payload_for_owner", None)
+    owned = for_owner is not None and (owner_client is not None or owner_user is not None)
     cleaned: list[HitItem] = []
     errors: dict[str, Any] = {}
     for i, item in enumerate(items, start=first_index):
         try:
-            payload = kind.validate_payload(item.payload, config)
+            if owned:
+                payload = for_owner(
+                    item.payload, config, owner_client=owner_client, owner_user=owner_user
+                )
+            else:
+                payload = kind.validate_payload(item.payload, config)
         except KindValidationError as exc:
             errors.update(_prefixed(f"{label}[{i}]", exc.errors))
             continue
@@ -306,6 +318,8 @@ def hits_add(
         items=items,
         label=label,
         first_index=first_index,
+        owner_client=campaign.owner_client,
+        owner_user=campaign.owner_user,
     )
     return HIT.objects.bulk_create(
         [
@@ -366,7 +380,13 @@ def campaign_create(
         except http.UrlRejected as exc:
             raise InvalidInput(str(exc), field="callback_url") from None
     cleaned_config = kind_config_clean(kind_name=kind, config=config)
-    cleaned_items = hit_items_clean(kind_name=kind, config=cleaned_config, items=items or [])
+    cleaned_items = hit_items_clean(
+        kind_name=kind,
+        config=cleaned_config,
+        items=items or [],
+        owner_client=owner_client,
+        owner_user=owner_user,
+    )
     campaign = Campaign.objects.create(
         kind=kind,
         title=title,

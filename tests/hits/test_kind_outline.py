@@ -539,3 +539,25 @@ def test_a_robot_creates_an_outline_campaign_and_reads_consensus_masks(robot_api
     (obj,) = first["aggregate"]["objects"]
     assert obj["name"] == "cup" and obj["support"] == 1
     assert np.array_equal(coco.decode(obj["mask"]), rasterize_polygon(SQUARE, H, W))
+
+
+@pytest.mark.django_db
+def test_a_robot_cannot_show_workers_another_robots_image(robot_api, robot):
+    from tests.factories import robot_with_token
+
+    other, _ = robot_with_token(name="robot-b")
+    foreign, _ = image_store(upload=png(), client=other)
+    body = {
+        "kind": "outline",
+        "title": "Outline someone else's photo",
+        "reward": "0.10",
+        "assignments_per_hit": 1,
+        "assignment_duration_seconds": 600,
+        "lifetime_seconds": 86400,
+        "auto_approval_delay_seconds": 3600,
+        "payloads": [{"image_id": foreign.pk}],
+    }
+    refused = robot_api.post("/api/v1/campaigns/", body, format="json")
+    assert refused.status_code == 400, refused.json()
+    assert "payloads[0].image_id" in refused.json()
+    assert not HIT.objects.exists()
