@@ -116,6 +116,7 @@ function init(root) {
     const left = trayCrops.querySelectorAll(".group-crop").length;
     trayCount.textContent = String(left);
     tray.classList.toggle("empty", left === 0);
+    if (left === 0) tray.classList.remove("missing");
     for (const [id, b] of buttons) {
       const bin = b.closest(".group-bin");
       const place = bin ? `in bin ${all.indexOf(bin) + 1}` : "in the tray";
@@ -182,13 +183,13 @@ function init(root) {
   }
 
   // ------------------------------------------------------------------ click / tap
+  // A press that does not become a drag is a tap: it toggles the crop on pointerup (a
+  // browser may not follow every tap with a click). Clicks from a pointer (detail > 0) are
+  // then ignored; keyboard clicks (Enter/Space, detail 0) toggle.
   for (const crop of buttons.values()) {
     crop.addEventListener("click", (e) => {
       e.stopPropagation();
-      if (suppressClick) {
-        suppressClick = false;
-        return;
-      }
+      if (e.detail > 0 && !preview) return;
       toggle(crop);
     });
   }
@@ -206,7 +207,6 @@ function init(root) {
 
   // ------------------------------------------------------------------ drag (pointer events)
   let press = null; // {crop, id, x, y, dragging, ghost, over, list}
-  let suppressClick = false;
 
   function targetAt(x, y) {
     const el = document.elementFromPoint(x, y);
@@ -249,14 +249,13 @@ function init(root) {
     if (!press) return;
     const { crop, dragging, ghost, over, list } = press;
     press = null;
-    if (!dragging) return;
+    if (!dragging) {
+      if (drop) toggle(crop); // a tap
+      return;
+    }
     ghost.remove();
     over?.classList.remove("drop-over");
     for (const c of list) c.classList.remove("dragging");
-    suppressClick = true; // the click that follows a drag is not a tap
-    setTimeout(() => {
-      suppressClick = false;
-    }, 0);
     if (!drop || !over) return;
     const target = over.dataset.target === "new" ? "new" : over.dataset.target === "tray" ? "tray" : over;
     if (target !== "new" && target !== "tray" && list.every((c) => c.closest(".group-bin") === target)) return;
@@ -291,7 +290,7 @@ function init(root) {
         if (press && press.id === e.pointerId) endDrag(false);
       });
       crop.addEventListener("lostpointercapture", (e) => {
-        if (press && press.id === e.pointerId && press.dragging) endDrag(true);
+        if (press && press.id === e.pointerId) endDrag(press.dragging);
       });
     }
   }
