@@ -190,7 +190,7 @@ def _without_self_grades(
 
 
 def grading_results(
-    campaign: Campaign, *, statuses: Sequence[str] = (S.SUBMITTED, S.APPROVED)
+    campaign: Campaign, *, statuses: Sequence[str] = ("submitted", "approved")
 ) -> dict[str, Any]:
     """The results of a grade campaign over its answers in ``statuses`` (gold HITs left out).
 

@@ -179,6 +179,18 @@ def test_render_answer_draws_grades_as_bars():
     assert "Trivial" in same
 
 
+def test_template_restores_a_saved_answer():
+    p = clean_payload({"items": items(4)})
+
+    class Saved:
+        pk = 7
+        answer = {"grades": {"m0": 9, "m1": 2, "m2": 5, "m3": 7}}
+
+    html = render_to_string("hits/kinds/grade.html", {"payload": p, "assignment": Saved()})
+    assert 'id="grade-saved"' in html and '"m0": 9' in html
+    assert 'data-draft="hits-draft-7"' in html
+
+
 def test_template_side_by_side_with_a_1_to_10_control_each():
     p = clean_payload({"items": items(4)})
     html = render_to_string("hits/kinds/grade.html", {"payload": p, "preview": False})
@@ -346,17 +358,15 @@ def test_submissions_are_graded_by_other_workers_and_approved_or_rejected(reques
     # quality: the first two submissions are bad, the last two good, the middle two so-so
     quality = {f"assignment:{a.pk}": q for a, q in zip(submitted, [2, 2, 5, 5, 9, 9], strict=True)}
     graders = [UserFactory(username=f"grader{i}", password=None) for i in range(3)]
-    # a builder grades too; their grade of their own submission is not counted
-    _grade_all(grade, quality, workers=[*graders, builders[0]])
-    results = grading_results(grade)
+    # the first builder grades the first set too: their grade of their own submission is
+    # not counted (everyone else's are)
+    _grade_all(grade, quality, workers=[builders[0], *graders])
     own = f"assignment:{submitted[0].pk}"
-    n_own = results["items"][own]["n"]
-    assert n_own == results["items"][own]["shown"] - sum(
-        1
-        for h in HIT.objects.filter(campaign=grade)
-        for a in h.assignments.all()
-        if a.worker_id == builders[0].pk and own in a.answer["grades"]
-    )
+    first_set = HIT.objects.filter(campaign=grade).order_by("id").first()
+    assert own in [it["id"] for it in first_set.payload["items"]]
+    results = grading_results(grade)
+    for item_id, row in results["items"].items():
+        assert row["n"] == row["shown"] - (item_id == own), item_id
     outcome = submissions_grading_apply(grade, approve_at=6, reject_below=4)
     assert sorted(outcome["rejected"]) == [submitted[0].pk, submitted[1].pk]
     assert sorted(outcome["approved"]) == [submitted[4].pk, submitted[5].pk]

@@ -194,3 +194,13 @@ def test_template_puts_every_crop_in_the_tray():
     assert "Every picture must end" in html
     preview = render_to_string("hits/kinds/group.html", {"payload": p, "preview": True})
     assert preview.count("disabled") == 21 and 'data-preview="1"' in preview
+
+
+def test_template_restores_a_saved_answer():
+    class Saved:
+        pk = 3
+        answer = {"bins": [["c0", "c1"], ["c2", "c3"]]}
+
+    html = render_to_string("hits/kinds/group.html", {"payload": payload(4), "assignment": Saved()})
+    assert 'id="group-saved"' in html and '[["c0", "c1"], ["c2", "c3"]]' in html
+    assert 'data-draft="hits-draft-3"' in html
