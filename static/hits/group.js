@@ -189,7 +189,7 @@ function init(root) {
   for (const crop of buttons.values()) {
     crop.addEventListener("click", (e) => {
       e.stopPropagation();
-      if (e.detail > 0 && !preview) return;
+      if (preview || e.detail > 0) return;
       toggle(crop);
     });
   }
@@ -266,7 +266,7 @@ function init(root) {
   if (!preview) {
     for (const crop of buttons.values()) {
       crop.addEventListener("pointerdown", (e) => {
-        if (e.button !== 0 || press) return;
+        if (e.button !== 0 || press?.dragging) return; // a second finger does not start a drag
         press = { crop, id: e.pointerId, x: e.clientX, y: e.clientY, dragging: false, over: null };
         try {
           crop.setPointerCapture(e.pointerId);
