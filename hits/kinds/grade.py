@@ -11,10 +11,15 @@ Config ``{"unusable_below": 6, "source_campaign": null}``: a group whose best me
 below ``unusable_below`` is unusable (seed 002: "best model scored below 6");
 ``source_campaign`` is the id of the campaign whose submissions are graded (set by
 :func:`hits.services.grading.submissions_grading_create`).
-Payload ``{"items": [{"id": str, "kind": "image"|"animation"|"video"|"grid", "url": str}
-| {..., "kind": "grid", "grid": [81 ints]}, ...]}``: :data:`MIN_ITEMS` to
-:data:`MAX_ITEMS` items with distinct ids; an item may carry ``"group"`` (what it is a
-candidate for, e.g. the object; never shown to the worker).
+Payload ``{"items": [item, ...]}``: :data:`MIN_ITEMS` to :data:`MAX_ITEMS` items with
+distinct ids, each ``{"id": str, "kind": ..., ...}``: an ``"image"`` or ``"animation"``
+(animated WebP, PNG) from the images app by ``image_id`` (its ``url`` becomes the stored
+image's) or by ``url``; a ``"video"`` by ``url``; a ``"grid"`` by ``grid`` (81 cell codes,
+drawn like the rate page draws models). A ``url`` is a path on this site (see
+:func:`hits.kinds.group.clean_url`); images named by id are checked like the group kind's
+crops (exist; the campaign owner's, :meth:`GradeKind.validate_payload_for_owner`). An item
+may carry ``"group"`` (what it is a candidate for, e.g. the object; not shown to the
+worker).
 Answer ``{"grades": {item_id: 1..10}}``: every item graded, nothing else.
 Aggregation (:func:`aggregate_grades`): mean grade with its interval per item, Bradley-Terry
 strengths from the within-set orders as a second opinion, the best item per group,
@@ -37,7 +42,7 @@ from crowdplatform.quality.grading import (
 )
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import clean_grid, grid_html, reject_unknown
-from hits.kinds.group import clean_id, clean_url
+from hits.kinds.group import clean_id, clean_image_id, clean_url, images_resolve
 
 MIN_ITEMS, MAX_ITEMS = 4, 10
 LOW, HIGH = 1, 10
@@ -75,21 +80,33 @@ def clean_config(config: Any) -> dict[str, Any]:
 
 
 def clean_item(item: Any, *, field: str) -> dict[str, Any]:
-    """One item to grade: an image, animated image or video by URL, or a 9 x 9 grid."""
+    """One item to grade, shape only (an ``image_id`` is looked up by
+    :func:`payload_with_images`)."""
     if not isinstance(item, dict):
-        raise KindValidationError({field: 'must be {"id", "kind", "url" or "grid"}'})
+        raise KindValidationError(
+            {field: 'must be {"id", "kind", and "image_id", "url" or "grid"}'}
+        )
     kind = item.get("kind")
     if kind not in ITEM_KINDS:
         raise KindValidationError({f"{field}.kind": f"must be one of {', '.join(ITEM_KINDS)}"})
-    content = "grid" if kind == "grid" else "url"
-    reject_unknown(item, ("id", "kind", content, "group"))
+    content: tuple[str, ...] = {
+        "grid": ("grid",),
+        "video": ("url",),
+    }.get(kind, ("image_id", "url"))
+    reject_unknown(item, ("id", "kind", *content, "group"))
     out: dict[str, Any] = {"id": clean_id(item.get("id"), field=f"{field}.id"), "kind": kind}
-    if content not in item:
-        raise KindValidationError({f"{field}.{content}": f"a {kind} item needs its {content}"})
     if kind == "grid":
+        if "grid" not in item:
+            raise KindValidationError({f"{field}.grid": "a grid item needs its grid"})
         out["grid"] = clean_grid(item["grid"], field=f"{field}.grid", limit=None)
-    else:
+    elif item.get("image_id") is not None:
+        out["image_id"] = clean_image_id(item["image_id"], field=f"{field}.image_id")
+    elif "url" in item:
         out["url"] = clean_url(item["url"], field=f"{field}.url")
+    else:
+        need = "its url" if kind == "video" else "its image_id (or a url)"
+        key = "url" if kind == "video" else "image_id"
+        raise KindValidationError({f"{field}.{key}": f"an item of kind {kind} needs {need}"})
     if "group" in item:
         group = item["group"]
         if not isinstance(group, str) or not group.strip() or len(group) > MAX_GROUP:
@@ -98,6 +115,32 @@ def clean_item(item: Any, *, field: str) -> dict[str, Any]:
             )
         out["group"] = group
     return out
+
+
+def payload_with_images(
+    payload: dict[str, Any],
+    *,
+    owner_client: Any = None,
+    owner_user: Any = None,
+    check_owner: bool = False,
+) -> dict[str, Any]:
+    """A shape-checked payload with the stored URL of every item given by ``image_id``."""
+    refs = [
+        (f"items[{i}].image_id", it["image_id"])
+        for i, it in enumerate(payload["items"])
+        if "image_id" in it
+    ]
+    if not refs:
+        return payload
+    urls = images_resolve(
+        refs, owner_client=owner_client, owner_user=owner_user, check_owner=check_owner
+    )
+    return {
+        "items": [
+            {**it, "url": urls[it["image_id"]]} if "image_id" in it else it
+            for it in payload["items"]
+        ]
+    }
 
 
 def clean_payload(payload: Any) -> dict[str, Any]:
@@ -302,7 +345,24 @@ class GradeKind:
         return clean_config(config)
 
     def validate_payload(self, payload: Any, config: dict[str, Any]) -> dict[str, Any]:
-        return clean_payload(payload)
+        """Shape, then the images named by ``image_id`` must exist (URLs filled in)."""
+        return payload_with_images(clean_payload(payload))
+
+    def validate_payload_for_owner(
+        self,
+        payload: Any,
+        config: dict[str, Any],
+        *,
+        owner_client: Any = None,
+        owner_user: Any = None,
+    ) -> dict[str, Any]:
+        """:meth:`validate_payload`, and every image must be the campaign owner's."""
+        return payload_with_images(
+            clean_payload(payload),
+            owner_client=owner_client,
+            owner_user=owner_user,
+            check_owner=True,
+        )
 
     def validate_answer(
         self, answer: Any, payload: dict[str, Any], config: dict[str, Any]

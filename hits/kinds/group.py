@@ -8,8 +8,13 @@ fewer than 5 members are discarded.
 
 Config ``{"min_size": 5, "gold_min_ari": 0.8}``: the smallest cluster kept by the
 aggregation, and the adjusted Rand index an answer needs to pass a gold HIT.
-Payload ``{"crops": [{"id": str, "image_url": str}, ...]}``: 2 to :data:`MAX_CROPS` crops
-with distinct ids; the URL is a site path (``/media/...``) or an http(s) address.
+Payload ``{"crops": [{"id": str, "image_id": int} | {"id": str, "image_url": str}, ...]}``:
+2 to :data:`MAX_CROPS` crops with distinct ids. A crop from the images app gives its
+``image_id`` and its ``image_url`` becomes the stored image's URL (a given one is replaced);
+otherwise ``image_url`` must be a path on this site (``/media/...``): a HIT never sends
+workers' browsers elsewhere. As for outlines, :meth:`GroupKind.validate_payload` checks
+that the images exist and :meth:`GroupKind.validate_payload_for_owner` (called by the
+campaign services) that the campaign's owner may show them.
 Answer ``{"bins": [[crop id, ...], ...]}``: a partition of the crops -- every crop in
 exactly one bin, no unknown ids; empty bins are dropped.
 
@@ -28,6 +33,7 @@ from typing import Any
 
 from django.utils.html import escape, format_html, format_html_join
 
+from crowdplatform.media.models import Image, ImageUpload
 from crowdplatform.quality.partition import PartitionConsensus, partition_ari, trivial_partition
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import reject_unknown
@@ -52,23 +58,64 @@ def clean_id(value: Any, *, field: str) -> str:
 
 
 def clean_url(value: Any, *, field: str) -> str:
-    """A site path (``/media/...``) or an ``http(s)://`` address, nothing a page could run.
+    """A path on this site (``/media/...``), nothing a page could run or fetch elsewhere.
 
-    Refused: other schemes (``javascript:``, ``data:``), protocol-relative ``//host``,
-    whitespace, quotes and angle brackets.
+    Refused: absolute addresses (``https://...``: use an ``image_id`` from the images app),
+    other schemes (``javascript:``, ``data:``), protocol-relative ``//host``, whitespace,
+    quotes and angle brackets.
     """
     if not isinstance(value, str) or not value:
-        raise KindValidationError({field: "must be a URL (a /path on this site or http(s)://)"})
+        raise KindValidationError({field: "must be a /path on this site"})
     if len(value) > MAX_URL:
         raise KindValidationError({field: f"at most {MAX_URL} characters"})
     if any(c.isspace() or c in "\"'<>\\`" for c in value):
         raise KindValidationError({field: "must not contain spaces, quotes or angle brackets"})
-    lowered = value.lower()
     if value.startswith("/") and not value.startswith("//"):
         return value
-    if lowered.startswith(("https://", "http://")) and len(value.split("/", 3)[2]) > 0:
-        return value
-    raise KindValidationError({field: "must be a /path on this site or an http(s):// address"})
+    raise KindValidationError(
+        {field: "must be a /path on this site (give image_id for an image of the images app)"}
+    )
+
+
+def clean_image_id(value: Any, *, field: str) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        raise KindValidationError({field: "must be the id of an uploaded image"})
+    return value
+
+
+def images_resolve(
+    refs: Sequence[tuple[str, int]],
+    *,
+    owner_client: Any = None,
+    owner_user: Any = None,
+    check_owner: bool = False,
+) -> dict[int, str]:
+    """URLs of the images ``refs`` (``(field, image_id)`` pairs) name, in one query each.
+
+    With ``check_owner`` an image must also be the owner's: a robot client's own uploads; a
+    requester's, the uploads of any of their robot clients; a superuser's, any. An image
+    that does not exist or is not the owner's is refused alike, naming the first field.
+    """
+    ids = {image_id for _, image_id in refs}
+    urls = dict(Image.objects.filter(pk__in=ids).values_list("pk", "file"))
+    if check_owner:
+        uploads = ImageUpload.objects.filter(image_id__in=ids)
+        if owner_client is not None:
+            allowed = set(uploads.filter(client=owner_client).values_list("image_id", flat=True))
+        elif owner_user is not None and getattr(owner_user, "is_superuser", False):
+            allowed = ids
+        elif owner_user is not None:
+            allowed = set(
+                uploads.filter(client__owner=owner_user).values_list("image_id", flat=True)
+            )
+        else:
+            allowed = set()
+        urls = {pk: name for pk, name in urls.items() if pk in allowed}
+    for field, image_id in refs:
+        if image_id not in urls:
+            raise KindValidationError({field: f"no image with id {image_id}"})
+    storage = Image._meta.get_field("file").storage
+    return {pk: storage.url(name) for pk, name in urls.items()}
 
 
 def _number(
@@ -99,6 +146,8 @@ def clean_config(config: Any) -> dict[str, Any]:
 
 
 def clean_payload(payload: Any) -> dict[str, Any]:
+    """The payload's shape, without the database (crops with ``image_id`` keep no URL yet:
+    :func:`payload_with_images` fills it in)."""
     if not isinstance(payload, dict):
         raise KindValidationError({"payload": "must be an object with crops"})
     reject_unknown(payload, ("crops",))
@@ -108,19 +157,53 @@ def clean_payload(payload: Any) -> dict[str, Any]:
     seen: set[str] = set()
     out = []
     for i, crop in enumerate(crops):
-        if not isinstance(crop, dict) or set(crop) != {"id", "image_url"}:
-            raise KindValidationError({f"crops[{i}]": 'must be {"id": str, "image_url": str}'})
-        crop_id = clean_id(crop["id"], field=f"crops[{i}].id")
+        field = f"crops[{i}]"
+        if not isinstance(crop, dict) or "id" not in crop:
+            raise KindValidationError({field: 'must be {"id": str, "image_id": int}'})
+        reject_unknown(crop, ("id", "image_id", "image_url"))
+        crop_id = clean_id(crop["id"], field=f"{field}.id")
         if crop_id in seen:
-            raise KindValidationError({f"crops[{i}].id": f"duplicate crop id {crop_id!r}"})
+            raise KindValidationError({f"{field}.id": f"duplicate crop id {crop_id!r}"})
         seen.add(crop_id)
-        out.append(
-            {
-                "id": crop_id,
-                "image_url": clean_url(crop["image_url"], field=f"crops[{i}].image_url"),
-            }
-        )
+        if crop.get("image_id") is not None:
+            image_id = clean_image_id(crop["image_id"], field=f"{field}.image_id")
+            out.append({"id": crop_id, "image_id": image_id})
+        elif "image_url" in crop:
+            out.append(
+                {
+                    "id": crop_id,
+                    "image_url": clean_url(crop["image_url"], field=f"{field}.image_url"),
+                }
+            )
+        else:
+            raise KindValidationError({f"{field}.image_id": "give the crop's image_id"})
     return {"crops": out}
+
+
+def payload_with_images(
+    payload: dict[str, Any],
+    *,
+    owner_client: Any = None,
+    owner_user: Any = None,
+    check_owner: bool = False,
+) -> dict[str, Any]:
+    """A shape-checked payload with the stored URL of every crop given by ``image_id``."""
+    refs = [
+        (f"crops[{i}].image_id", c["image_id"])
+        for i, c in enumerate(payload["crops"])
+        if "image_id" in c
+    ]
+    if not refs:
+        return payload
+    urls = images_resolve(
+        refs, owner_client=owner_client, owner_user=owner_user, check_owner=check_owner
+    )
+    return {
+        "crops": [
+            {**c, "image_url": urls[c["image_id"]]} if "image_id" in c else c
+            for c in payload["crops"]
+        ]
+    }
 
 
 def crop_ids(payload: Mapping[str, Any]) -> list[str]:
@@ -268,7 +351,26 @@ class GroupKind:
         return clean_config(config)
 
     def validate_payload(self, payload: Any, config: dict[str, Any]) -> dict[str, Any]:
-        return clean_payload(payload)
+        """Shape, then the images named by ``image_id`` must exist (their URLs filled in).
+        The campaign's owner is not known here: see :meth:`validate_payload_for_owner`."""
+        return payload_with_images(clean_payload(payload))
+
+    def validate_payload_for_owner(
+        self,
+        payload: Any,
+        config: dict[str, Any],
+        *,
+        owner_client: Any = None,
+        owner_user: Any = None,
+    ) -> dict[str, Any]:
+        """:meth:`validate_payload`, and every image must be the owner's (see
+        :func:`images_resolve`); another owner's image is refused as if it did not exist."""
+        return payload_with_images(
+            clean_payload(payload),
+            owner_client=owner_client,
+            owner_user=owner_user,
+            check_owner=True,
+        )
 
     def validate_answer(
         self, answer: Any, payload: dict[str, Any], config: dict[str, Any]

@@ -20,7 +20,7 @@ from hits.models import Assignment
 from hits.services import HitItem, campaign_create
 from hits.services.grading import grading_campaign_create
 from tests.e2e.conftest import login
-from tests.factories import PASSWORD, UserFactory
+from tests.factories import PASSWORD, RobotClientFactory, UserFactory
 
 expect = pytest.importorskip("playwright.sync_api").expect
 
@@ -73,11 +73,12 @@ def serve_test_media(settings, monkeypatch):
 
 def _campaigns():
     requester = requester_create(username="rita", password=PASSWORD)
+    robot = RobotClientFactory(owner=requester)  # the crops are the robot's images
     rng = random.Random(11)
     crops = []
     for i in range(N_CROPS):
-        image, _ = image_store(upload=crop_png(i, rng), client=None)
-        crops.append({"id": f"mask:{image.pk}", "image_url": image.file.url})
+        image, _ = image_store(upload=crop_png(i, rng), client=robot)
+        crops.append({"id": f"mask:{image.pk}", "image_id": image.pk})
     common = {
         "reward": Decimal("0.10"),
         "assignments_per_hit": 1,
@@ -98,9 +99,9 @@ def _campaigns():
     for c in (72, 73, 74, 63, 64, 65, 54):
         grid[c] = 1
     items = [
-        {"id": "model:a", "kind": "image", "url": crops[0]["image_url"]},
-        {"id": "model:b", "kind": "animation", "url": crops[1]["image_url"]},
-        {"id": "model:c", "kind": "image", "url": crops[2]["image_url"]},
+        {"id": "model:a", "kind": "image", "image_id": crops[0]["image_id"]},
+        {"id": "model:b", "kind": "animation", "image_id": crops[1]["image_id"]},
+        {"id": "model:c", "kind": "image", "image_id": crops[2]["image_id"]},
         {"id": "model:d", "kind": "grid", "grid": grid},
     ]
     grading_campaign_create(items=items, repeats=1, seed=0, title="Grade the models", **common)
@@ -239,6 +240,10 @@ def _grade_set(page, *, touch: bool):
     )
     expect(page.locator(".grade-item")).to_have_count(4)
     expect(page.locator(".grade-grid .grid-cell")).to_have_count(81)
+    expect(page.locator(".grade-media img")).to_have_count(3)
+    page.wait_for_function(
+        "[...document.querySelectorAll('.grade-media img')].every(i => i.complete && i.naturalWidth > 0)"
+    )
     # all four a 5: the first submit reminds the worker, nothing is sent
     for n in range(1, 5):
         tap(page.locator(f"label[for='grade-{n - 1}-5']"))

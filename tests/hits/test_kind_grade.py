@@ -3,6 +3,7 @@ grading campaigns, their results, and grading another campaign's submissions."""
 
 from __future__ import annotations
 
+import io
 from collections import Counter
 from datetime import timedelta
 from decimal import Decimal
@@ -10,7 +11,9 @@ from statistics import mean
 
 import pytest
 from django.template.loader import render_to_string
+from PIL import Image as PILImage
 
+from crowdplatform.media.services import image_store
 from hits.kinds import HitKind, KindValidationError, get_kind
 from hits.kinds.grade import aggregate_grades, clean_answer, clean_config, clean_payload
 from hits.models import HIT, Assignment, LedgerEntry
@@ -22,7 +25,7 @@ from hits.services.grading import (
     submissions_grading_apply,
     submissions_grading_create,
 )
-from tests.factories import UserFactory
+from tests.factories import RobotClientFactory, UserFactory
 
 
 def grid(n: int) -> list[int]:
@@ -81,6 +84,15 @@ def test_payload_of_four_to_ten_items_each_drawn_by_its_kind():
     assert "items[1].kind" in errors_of(clean_payload, {"items": bad})
     bad = items(4)
     del bad[0]["url"]
+    assert "items[0].image_id" in errors_of(clean_payload, {"items": bad})
+    bad = items(4)
+    del bad[2]["url"]
+    assert "items[2].url" in errors_of(clean_payload, {"items": bad})
+    bad = items(4)
+    bad[2]["image_id"] = 3  # videos are not in the images app
+    assert "image_id" in errors_of(clean_payload, {"items": bad})
+    bad = items(4)
+    bad[0]["url"] = "https://elsewhere.example/m0.png"
     assert "items[0].url" in errors_of(clean_payload, {"items": bad})
     bad = items(4)
     bad[3]["url"] = "/x.png"  # a grid item has a grid, not a url
@@ -201,6 +213,30 @@ def test_template_side_by_side_with_a_1_to_10_control_each():
     assert html.count('class="grade-grid"') == 1 and "grade.js" in html
     preview = render_to_string("hits/kinds/grade.html", {"payload": p, "preview": True})
     assert preview.count("disabled") == 40 and 'data-preview="1"' in preview
+
+
+@pytest.mark.django_db
+def test_images_from_the_images_app_by_id_must_be_the_owners(requester, other_requester):
+    robot = RobotClientFactory(owner=requester)
+    pic = io.BytesIO()
+    PILImage.new("RGB", (8, 8), (200, 10, 10)).save(pic, format="PNG")
+    image, _ = image_store(upload=pic.getvalue(), client=robot)
+    payload = {"items": [{"id": "m0", "kind": "animation", "image_id": image.pk}, *items(4)[1:]]}
+    kind = get_kind("grade")
+    cleaned = kind.validate_payload_for_owner(payload, {}, owner_user=requester)
+    assert cleaned["items"][0] == {
+        "id": "m0",
+        "kind": "animation",
+        "image_id": image.pk,
+        "url": image.file.url,
+    }
+    with pytest.raises(KindValidationError) as exc:
+        kind.validate_payload_for_owner(payload, {}, owner_user=other_requester)
+    assert exc.value.errors == {"items[0].image_id": f"no image with id {image.pk}"}
+    with pytest.raises(KindValidationError) as exc:
+        grading_campaign_create(owner_user=other_requester, items=payload["items"], repeats=1)
+    (field,) = exc.value.errors  # the item's place in the shuffled set
+    assert field.startswith("payloads[0].items[") and field.endswith("].image_id")
 
 
 # --------------------------------------------------------------------------- grading campaigns

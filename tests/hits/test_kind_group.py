@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import io
 import random
+from datetime import timedelta
+from decimal import Decimal
 
 import pytest
 from django.template.loader import render_to_string
+from PIL import Image as PILImage
 from sklearn.metrics import adjusted_rand_score
 
+from crowdplatform.media.services import image_store
 from hits.kinds import HitKind, KindValidationError, get_kind
 from hits.kinds.group import clean_answer, clean_config, clean_payload, group_consensus
-from hits.services import gold_matches
+from hits.services import HitItem, campaign_create, gold_matches
+from tests.factories import RobotClientFactory, UserFactory
 
 
 def crops(n: int = 20) -> list[dict]:
@@ -21,9 +27,9 @@ def payload(n: int = 20) -> dict:
     return {"crops": crops(n)}
 
 
-def errors_of(fn, *args) -> dict:
+def errors_of(fn, *args, **kwargs) -> dict:
     with pytest.raises(KindValidationError) as exc:
-        fn(*args)
+        fn(*args, **kwargs)
     return exc.value.errors
 
 
@@ -73,13 +79,21 @@ def test_payload_up_to_twenty_crops_with_safe_urls():
     assert "duplicate" in errors_of(clean_payload, p)["crops[2].id"]
     p = payload(3)
     p["crops"][1] = {"id": "c1"}
+    assert "crops[1].image_id" in errors_of(clean_payload, p)
+    p["crops"][1] = {"id": "c1", "image_id": "7"}
+    assert "crops[1].image_id" in errors_of(clean_payload, p)
+    p["crops"][1] = {"id": "c1", "image_id": 7, "mask": 1}
+    assert "mask" in errors_of(clean_payload, p)
+    p["crops"][1] = ["c1", "/media/x.png"]
     assert "crops[1]" in errors_of(clean_payload, p)
-    ok = ["/media/a.png", "https://cdn.example.org/a.png", "http://robot.local/x.webp"]
+    ok = ["/media/a.png", "/static/hits/x.webp"]
     for url in ok:
         p = payload(3)
         p["crops"][0]["image_url"] = url
         assert clean_payload(p)["crops"][0]["image_url"] == url
     bad = [
+        "https://cdn.example.org/a.png",
+        "http://robot.local/x.webp",
         "javascript:alert(1)",
         "data:image/png;base64,AAAA",
         "//evil.example/a.png",
@@ -93,6 +107,52 @@ def test_payload_up_to_twenty_crops_with_safe_urls():
         p = payload(3)
         p["crops"][0]["image_url"] = url
         assert "crops[0].image_url" in errors_of(clean_payload, p), url
+
+
+def png(seed: int) -> bytes:
+    img = PILImage.new("RGB", (8, 8), (seed % 256, 40, 90))
+    out = io.BytesIO()
+    img.save(out, format="PNG")
+    return out.getvalue()
+
+
+@pytest.mark.django_db
+def test_crops_from_the_images_app_get_their_stored_url_and_must_be_the_owners(requester):
+    robot = RobotClientFactory(owner=requester)
+    stranger_robot = RobotClientFactory()
+    mine = [image_store(upload=png(i), client=robot)[0] for i in range(3)]
+    theirs, _ = image_store(upload=png(99), client=stranger_robot)
+    kind = get_kind("group")
+    p = {"crops": [{"id": f"c{i}", "image_id": im.pk} for i, im in enumerate(mine)]}
+    p["crops"][2]["image_url"] = "/elsewhere.png"  # replaced by the stored image's URL
+    cleaned = kind.validate_payload(p, {})
+    assert [c["image_url"] for c in cleaned["crops"]] == [im.file.url for im in mine]
+    assert kind.validate_payload(cleaned, {}) == cleaned  # stored payloads re-validate
+    for owner in ({"owner_client": robot}, {"owner_user": requester}):
+        assert kind.validate_payload_for_owner(p, {}, **owner) == cleaned
+    foreign = {"crops": [*p["crops"][:2], {"id": "c9", "image_id": theirs.pk}]}
+    assert kind.validate_payload(foreign, {})["crops"][2]["image_url"] == theirs.file.url
+    for owner in ({"owner_client": robot}, {"owner_user": requester}):
+        errors = errors_of(kind.validate_payload_for_owner, foreign, {}, **owner)
+        assert errors == {"crops[2].image_id": f"no image with id {theirs.pk}"}
+    admin = UserFactory(username="root", is_superuser=True, password=None)
+    assert kind.validate_payload_for_owner(foreign, {}, owner_user=admin)["crops"][2]["image_id"]
+    missing = {"crops": [*p["crops"][:2], {"id": "c9", "image_id": 10**6}]}
+    assert "crops[2].image_id" in errors_of(kind.validate_payload, missing, {})
+    # the campaign services check the owner
+    with pytest.raises(KindValidationError) as exc:
+        campaign_create(
+            kind="group",
+            title="Sort",
+            reward=Decimal("0.1"),
+            assignments_per_hit=1,
+            assignment_duration=timedelta(minutes=5),
+            lifetime=timedelta(days=1),
+            auto_approval_delay=timedelta(days=1),
+            items=[HitItem(payload=foreign)],
+            owner_client=robot,
+        )
+    assert "payloads[0].crops[2].image_id" in exc.value.errors
 
 
 def test_answer_is_a_partition_and_errors_name_the_place():
