@@ -160,7 +160,11 @@ class CampaignViewSet(
                         }
                         for a in hit.approved
                     ],
-                    "aggregate": kind.aggregate(hit.payload, answers) if answers else None,
+                    "aggregate": (
+                        kind.aggregate(hit.payload, answers, config=campaign.config)
+                        if answers
+                        else None
+                    ),
                 }
             )
         body = {

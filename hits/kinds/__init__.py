@@ -14,7 +14,8 @@ the robot API) knows kinds only through this interface:
   ``config``, ``campaign``, ``assignment`` (or None), ``preview`` (inputs disabled) and
   ``form_action``; its form posts one field, ``answer``, holding the answer as JSON.
 - ``render_answer(answer, payload)``: safe HTML showing an answer to a reviewer (admin).
-- ``aggregate(payload, answers)``: combine approved answers of one HIT into a result.
+- ``aggregate(payload, answers, config=None)``: combine approved answers of one HIT into a
+  result (``config`` is the campaign's, e.g. the group kind's ``min_size``).
 
 Every ``validate_*`` raises :class:`KindValidationError` with ``{field: message}`` so the
 API can answer 400 naming the field.
@@ -60,7 +61,10 @@ class HitKind(Protocol):
     def render_answer(self, answer: dict[str, Any], payload: dict[str, Any]) -> str: ...
 
     def aggregate(
-        self, payload: dict[str, Any], answers: list[dict[str, Any]]
+        self,
+        payload: dict[str, Any],
+        answers: list[dict[str, Any]],
+        config: dict[str, Any] | None = None,
     ) -> dict[str, Any]: ...
 
 

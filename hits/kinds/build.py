@@ -344,7 +344,12 @@ class BuildKind:
             return escape("(no answer)")
         return render_model(answer, payload)
 
-    def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
+    def aggregate(
+        self,
+        payload: dict[str, Any],
+        answers: list[dict[str, Any]],
+        config: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
         return aggregate_models(answers)
 
     def gold_match(self, answer: dict[str, Any], gold_answer: dict[str, Any]) -> bool:

@@ -626,8 +626,13 @@ class OutlineKind:
             return escape("(no answer)")
         return render_outlines(answer, payload)
 
-    def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
-        return aggregate_outlines(payload, answers)
+    def aggregate(
+        self,
+        payload: dict[str, Any],
+        answers: list[dict[str, Any]],
+        config: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        return aggregate_outlines(payload, answers, config=config)
 
     def gold_match(
         self,

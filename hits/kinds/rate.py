@@ -178,7 +178,12 @@ class RateKind:
             cells,
         )
 
-    def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
+    def aggregate(
+        self,
+        payload: dict[str, Any],
+        answers: list[dict[str, Any]],
+        config: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
         return aggregate_ratings(answers)
 
 

@@ -48,7 +48,12 @@ class YesNoKind:
     def render_answer(self, answer: dict[str, Any], payload: dict[str, Any]) -> str:
         return format_html('<strong class="yesno-answer">{}</strong>', answer.get("value"))
 
-    def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
+    def aggregate(
+        self,
+        payload: dict[str, Any],
+        answers: list[dict[str, Any]],
+        config: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
         counts = Counter(a["value"] for a in answers)
         majority = counts.most_common(1)[0][0] if counts else None
         return {"yes": counts["yes"], "no": counts["no"], "majority": majority}
