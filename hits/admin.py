@@ -28,6 +28,7 @@ from .forms import CampaignAdminForm, HitUploadForm, QualificationQuestionForm
 from .kinds import KindValidationError, get_kind, kind_choices
 from .models import (
     HIT,
+    QUALITY_FIELDS,
     Assignment,
     Campaign,
     LedgerEntry,
@@ -126,7 +127,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
                 )
             },
         ),
-        ("Quality control", {"fields": ("spam_min_gold", "spam_max_error_rate")}),
+        ("Quality control", {"fields": QUALITY_FIELDS}),
         (
             "State",
             {
@@ -455,6 +456,8 @@ class WorkerBlockAdmin(TenantAdminMixin, admin.ModelAdmin):
 
     @admin.display(description="blocked by")
     def requester(self, obj: WorkerBlock) -> str:
+        if obj.platform_wide:
+            return "the whole platform (platform admin)"
         return (
             f"robot {obj.requester_client}" if obj.requester_client_id else str(obj.requester_user)
         )

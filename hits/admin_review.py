@@ -1,6 +1,11 @@
 """Review of assignments in the admin: the answer drawn by its kind, approve, reject with a
 reason, bonus, block the worker, export -- on many rows at once, or one by one from the
-assignment's page (buttons above the read-only fields)."""
+assignment's page (buttons above the read-only fields).
+
+Copies: for kinds with free-form answers (build grids, outlines) the "copies" column names
+the other accounts that submitted exactly the same answer in the campaign
+(:func:`hits.selectors.duplicate_answers`), and the "identical answers" filter lists only
+those assignments. A platform admin can block workers on the whole platform."""
 
 from __future__ import annotations
 
@@ -9,6 +14,7 @@ from typing import Any
 
 from django.contrib import admin, messages
 from django.contrib.admin.helpers import ACTION_CHECKBOX_NAME
+from django.contrib.auth import get_user_model
 from django.http import HttpRequest, HttpResponse
 from django.shortcuts import get_object_or_404, redirect
 from django.template.response import TemplateResponse
@@ -22,14 +28,18 @@ from .exports import export_csv, export_json
 from .forms import BonusForm, ReasonForm
 from .kinds import KindValidationError, get_kind
 from .models import Assignment, Campaign
+from .selectors import duplicate_answers
 from .selectors import owned_by_requester as owned_filter
 from .services import (
     BonusError,
     assignment_approve,
     assignment_reject,
     worker_block_for_campaign,
+    worker_block_platform,
     worker_bonus,
 )
+
+User = get_user_model()
 
 
 def rendered_answer(assignment: Assignment) -> str:
@@ -58,6 +68,42 @@ class OwnCampaignFilter(admin.SimpleListFilter):
         return queryset.filter(hit__campaign_id=self.value()) if self.value() else queryset
 
 
+def _copies_of(request: HttpRequest, campaign_ids: list[int]) -> dict[int, frozenset[int]]:
+    """duplicate_answers for these campaigns, computed once per request."""
+    cache = request.__dict__.setdefault("_hits_copies", {})
+    key = tuple(sorted(set(campaign_ids)))
+    if key not in cache:
+        cache[key] = duplicate_answers(campaign_ids=list(key))
+    return cache[key]
+
+
+def copies_text(copies: frozenset[int] | None) -> str:
+    if not copies:
+        return ""
+    names = (
+        User.objects.filter(pk__in=copies).order_by("username").values_list("username", flat=True)
+    )
+    listed = list(names[:5])
+    more = len(copies) - len(listed)
+    return "same answer as " + ", ".join(listed) + (f" and {more} more" if more > 0 else "")
+
+
+class CopiesFilter(admin.SimpleListFilter):
+    """Assignments whose free-form answer another account submitted too."""
+
+    title = "identical answers"
+    parameter_name = "copies"
+
+    def lookups(self, request, model_admin):
+        return [("yes", "identical to another account's")]
+
+    def queryset(self, request, queryset):
+        if self.value() != "yes":
+            return queryset
+        campaigns = list(queryset.values_list("hit__campaign_id", flat=True).distinct())
+        return queryset.filter(pk__in=list(_copies_of(request, campaigns)))
+
+
 @admin.register(Assignment)
 class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
     list_display = (
@@ -71,7 +117,7 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
         "submitted_at",
         "feedback",
     )
-    list_filter = ("status", OwnCampaignFilter, "hit__is_gold")
+    list_filter = ("status", OwnCampaignFilter, "hit__is_gold", CopiesFilter)
     list_select_related = ("hit__campaign", "worker", "gold_result")
     search_fields = ("worker__username", "hit__campaign__title")
     list_per_page = 50
@@ -80,6 +126,7 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
         "reject_selected",
         "bonus_selected",
         "block_workers",
+        "block_workers_platform",
         "export_selected_csv",
         "export_selected_json",
     ]
@@ -92,6 +139,7 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
         "answer_html",
         "answer_json",
         "gold",
+        "copies",
         "accepted_at",
         "deadline",
         "submitted_at",
@@ -116,6 +164,25 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
 
     def has_delete_permission(self, request, obj=None) -> bool:
         return False
+
+    def has_platform_permission(self, request) -> bool:
+        """Platform-wide blocks are for platform admins only."""
+        return request.user.is_superuser
+
+    def get_list_display(self, request):
+        """The columns, with "copies" bound to this request (one duplicate check per
+        page, over the campaigns of the listed rows)."""
+
+        @admin.display(description="copies")
+        def copies(obj: Assignment) -> str:
+            page_campaigns = request.__dict__.get("_hits_page_campaigns")
+            if page_campaigns is None:
+                page_campaigns = request._hits_page_campaigns = list(
+                    self.get_queryset(request).values_list("hit__campaign_id", flat=True).distinct()
+                )
+            return copies_text(_copies_of(request, page_campaigns).get(obj.pk))
+
+        return (*self.list_display, copies)
 
     # -- columns ----------------------------------------------------------------------
 
@@ -149,6 +216,10 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
         if result is None:
             return "gold"
         return "gold: right" if result.correct else "gold: WRONG"
+
+    @admin.display(description="copies")
+    def copies(self, obj: Assignment) -> str:
+        return copies_text(duplicate_answers(campaign_ids=[obj.hit.campaign_id]).get(obj.pk))
 
     @admin.display(description="earned")
     def earned(self, obj: Assignment) -> str:
@@ -275,6 +346,35 @@ class AssignmentAdmin(TenantAdminMixin, admin.ModelAdmin):
             title="Block workers",
             form=form,
             intro="Blocked workers no longer see nor accept the campaign owner's HITs.",
+        )
+
+    @admin.action(
+        description="Block the workers of selected assignments on the whole platform",
+        permissions=["platform"],
+    )
+    def block_workers_platform(self, request, queryset) -> HttpResponse | None:
+        form = ReasonForm(request.POST if "apply" in request.POST else None)
+        if form.is_bound and form.is_valid():
+            workers = {a.worker for a in queryset.select_related("worker")}
+            created = sum(
+                worker_block_platform(worker=w, reason=form.cleaned_data["reason"])[1]
+                for w in workers
+            )
+            self.message_user(
+                request,
+                f"Blocked {created} worker(s) on the whole platform."
+                if created
+                else "No new block: these workers were already blocked on the platform.",
+                messages.SUCCESS if created else messages.WARNING,
+            )
+            return None
+        return self._intermediate(
+            request,
+            queryset,
+            action="block_workers_platform",
+            title="Block workers on the whole platform",
+            form=form,
+            intro="Blocked workers no longer see nor accept anybody's HITs.",
         )
 
     @admin.action(description="Export selected assignments as CSV")

@@ -11,7 +11,7 @@ from django.core.validators import MaxValueValidator, MinValueValidator
 from crowdplatform.core.errors import ApplicationError
 
 from .kinds import KindValidationError, kind_choices
-from .models import Campaign, QualificationQuestion
+from .models import QUALITY_FIELDS, Campaign, QualificationQuestion
 from .services.campaigns import (
     LOCKED_AFTER_PUBLISHING,
     CampaignFieldLocked,
@@ -53,8 +53,7 @@ CAMPAIGN_FORM_FIELDS = [
     "auto_approval_delay",
     "config",
     "republish_rejected",
-    "spam_min_gold",
-    "spam_max_error_rate",
+    *QUALITY_FIELDS,
 ]
 
 

@@ -17,7 +17,11 @@ Choices written down here (SPEC: "where the seeds are vague, choose"):
   ``republish_rejected`` -- then a rejected slot goes back to the pool (useful after a
   spammer's work was rejected wholesale).
 * Gold HITs (``is_gold``) have no assignment cap: every worker may do each gold item once,
-  so every worker can be scored. They are left out of the progress counts.
+  so every worker can be scored. They are left out of the progress counts. They are mixed
+  into each worker's sequence (:func:`hits.selectors.hit_next_for`): at least one among
+  the first five HITs of a campaign, then about ``gold_share``, in random positions.
+* Dynamic overlap: a campaign with ``max_assignments_per_hit`` gives a HIT whose answers
+  are not confident one more slot at a time (``HIT.extra_assignments``) up to that cap.
 * The approval rate of a worker with no reviewed work is 100 % (Mechanical Turk does the
   same), so newcomers can start.
 """
@@ -29,9 +33,21 @@ from decimal import Decimal
 from django.conf import settings
 from django.core.validators import MaxValueValidator, MinValueValidator
 from django.db import models
-from django.db.models import Q
+from django.db.models import F, Q
 
 from crowdplatform.accounts.models import RobotClient
+
+#: The campaign's quality-control settings (gold, spam rule, dynamic overlap), in the order
+#: the admin shows them; each is a model field a requester may change at any time.
+QUALITY_FIELDS = (
+    "spam_min_gold",
+    "spam_max_upper",
+    "gold_share",
+    "gold_feedback",
+    "max_assignments_per_hit",
+    "overlap_confidence",
+    "overlap_max_width",
+)
 
 
 def _one_owner(prefix: str) -> Q:
@@ -87,12 +103,57 @@ class Campaign(models.Model):
         validators=[MinValueValidator(1)],
         help_text="Gold answers a worker needs before a spam verdict.",
     )
-    spam_max_error_rate = models.DecimalField(
+    spam_max_upper = models.DecimalField(
         max_digits=4,
         decimal_places=3,
-        default=Decimal("0.5"),
+        default=Decimal("0.4"),
+        validators=[MinValueValidator(Decimal("0.001")), MaxValueValidator(Decimal("1"))],
+        help_text=(
+            "A worker is declared a spammer when even the most favourable gold accuracy "
+            "their record allows (the upper end of its 95 % Wilson interval) is below this."
+        ),
+    )
+    gold_share = models.DecimalField(
+        max_digits=4,
+        decimal_places=3,
+        default=Decimal("0.1"),
         validators=[MinValueValidator(Decimal("0")), MaxValueValidator(Decimal("1"))],
-        help_text="A worker whose gold error rate is above this is declared a spammer.",
+        help_text=(
+            "Share of a worker's HITs that are gold, in random positions; every worker "
+            "meets at least one gold HIT among their first five."
+        ),
+    )
+    gold_feedback = models.BooleanField(
+        default=False,
+        help_text=(
+            "Training phase: right after a gold HIT the worker is told whether they were "
+            "right and shown the expected answer."
+        ),
+    )
+    max_assignments_per_hit = models.PositiveIntegerField(
+        null=True,
+        blank=True,
+        validators=[MinValueValidator(1), MaxValueValidator(1000)],
+        help_text=(
+            "Dynamic overlap: a HIT whose answers do not agree well enough gets one more "
+            "assignment at a time, up to this many. Empty: exactly assignments per HIT."
+        ),
+    )
+    overlap_confidence = models.DecimalField(
+        max_digits=4,
+        decimal_places=3,
+        default=Decimal("0.95"),
+        validators=[MinValueValidator(Decimal("0.001")), MaxValueValidator(Decimal("1"))],
+        help_text="Dynamic overlap, categorical answers: the posterior of the winner to reach.",
+    )
+    overlap_max_width = models.DecimalField(
+        max_digits=5,
+        decimal_places=2,
+        default=Decimal("1.0"),
+        validators=[MinValueValidator(Decimal("0.01"))],
+        help_text=(
+            "Dynamic overlap, ratings: the widest acceptable 95 % interval of a mean rating."
+        ),
     )
     callback_url = models.URLField(
         max_length=500,
@@ -118,6 +179,14 @@ class Campaign(models.Model):
                 condition=Q(assignments_per_hit__gte=1), name="hits_campaign_assignments_min"
             ),
             models.CheckConstraint(condition=Q(reward__gte=0), name="hits_campaign_reward_min"),
+            models.CheckConstraint(
+                condition=Q(max_assignments_per_hit__isnull=True)
+                | Q(max_assignments_per_hit__gte=F("assignments_per_hit")),
+                name="hits_campaign_max_assignments_min",
+                violation_error_message=(
+                    "The maximum of assignments per HIT must be at least the assignments per HIT."
+                ),
+            ),
         ]
         indexes = [models.Index(fields=["status", "expires_at"], name="hits_campaign_open")]
 
@@ -137,6 +206,10 @@ class HIT(models.Model):
     payload = models.JSONField(default=dict)
     is_gold = models.BooleanField(default=False)
     gold_answer = models.JSONField(null=True, blank=True)
+    extra_assignments = models.PositiveIntegerField(
+        default=0,
+        help_text="Slots added by dynamic overlap on top of the campaign's assignments per HIT.",
+    )
     mturk_hit_id = models.CharField(max_length=64, blank=True, db_index=True)
     created_at = models.DateTimeField(auto_now_add=True)
 
@@ -378,11 +451,18 @@ class GoldResult(models.Model):
 
 
 class LedgerEntry(models.Model):
-    """Money owed to a worker: one reward per approved assignment, and bonuses."""
+    """Money owed to a worker: one reward per approved assignment, bonuses, reversals.
+
+    Entries are never deleted nor changed: when a declared spammer's approved work is
+    rejected, each of its entries not yet paid out gets one ``reversal`` entry of the
+    opposite amount (``reverses`` points at it), so the sum over a worker's entries is
+    what the platform owes them and the history stays readable.
+    """
 
     class Kind(models.TextChoices):
         REWARD = "reward", "reward"
         BONUS = "bonus", "bonus"
+        REVERSAL = "reversal", "reversal"
 
     worker = models.ForeignKey(
         settings.AUTH_USER_MODEL, on_delete=models.PROTECT, related_name="ledger_entries"
@@ -394,6 +474,19 @@ class LedgerEntry(models.Model):
     )
     campaign = models.ForeignKey(Campaign, on_delete=models.PROTECT, related_name="ledger_entries")
     reason = models.CharField(max_length=500, blank=True)
+    reverses = models.OneToOneField(
+        "self",
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="reversal",
+        help_text="The reward or bonus this reversal takes back.",
+    )
+    paid_at = models.DateTimeField(
+        null=True,
+        blank=True,
+        help_text="When the amount was paid out (empty: still owed, so it can be reversed).",
+    )
     created = models.DateTimeField(auto_now_add=True)
 
     class Meta:
@@ -405,9 +498,14 @@ class LedgerEntry(models.Model):
                 condition=Q(kind="reward"),
                 name="hits_one_reward_per_assignment",
             ),
-            models.CheckConstraint(condition=Q(amount__gte=0), name="hits_ledger_amount_min"),
             models.CheckConstraint(
-                condition=Q(kind__in=["reward", "bonus"]), name="hits_ledger_kind_valid"
+                condition=Q(kind__in=["reward", "bonus"], amount__gte=0, reverses__isnull=True)
+                | Q(kind="reversal", amount__lt=0, reverses__isnull=False),
+                name="hits_ledger_sign_by_kind",
+            ),
+            models.CheckConstraint(
+                condition=Q(kind__in=["reward", "bonus", "reversal"]),
+                name="hits_ledger_kind_valid",
             ),
         ]
 
@@ -416,7 +514,11 @@ class LedgerEntry(models.Model):
 
 
 class WorkerBlock(models.Model):
-    """A requester (user or robot client) no longer wants work from this worker."""
+    """A requester (user or robot client) no longer wants work from this worker.
+
+    A block with neither requester is platform-wide (made by a platform admin): the worker
+    sees and accepts no HIT of anyone.
+    """
 
     requester_user = models.ForeignKey(
         settings.AUTH_USER_MODEL,
@@ -442,7 +544,8 @@ class WorkerBlock(models.Model):
         ordering = ["-created_at"]
         constraints = [
             models.CheckConstraint(
-                condition=_one_owner("requester"), name="hits_block_one_requester"
+                condition=Q(requester_user__isnull=True) | Q(requester_client__isnull=True),
+                name="hits_block_at_most_one_requester",
             ),
             models.UniqueConstraint(
                 fields=["requester_user", "worker"],
@@ -454,8 +557,19 @@ class WorkerBlock(models.Model):
                 condition=Q(requester_client__isnull=False),
                 name="hits_block_once_per_client",
             ),
+            models.UniqueConstraint(
+                fields=["worker"],
+                condition=Q(requester_user__isnull=True, requester_client__isnull=True),
+                name="hits_block_once_platform",
+            ),
         ]
 
     def __str__(self) -> str:
+        if self.platform_wide:
+            return f"{self.worker} blocked on the whole platform"
         requester = self.requester_client or self.requester_user
         return f"{self.worker} blocked by {requester}"
+
+    @property
+    def platform_wide(self) -> bool:
+        return self.requester_user_id is None and self.requester_client_id is None

@@ -1,12 +1,32 @@
-"""Reads with rules: what a worker may see and do next, progress, earnings, ownership."""
+"""Reads with rules: what a worker may see and do next, progress, earnings, ownership.
+
+Which HIT comes next (:func:`hit_next_for`)
+    Gold HITs are mixed into each worker's sequence of a campaign: the worker's *position*
+    is the number of HITs of the campaign they hold or did (accepted, submitted, approved,
+    rejected -- a returned or expired one does not count, so returning a gold HIT does not
+    skip it). Position ``p`` is scheduled gold when it is the one position drawn uniformly
+    among the first :data:`FIRST_GOLD_WITHIN` (5), or when a uniform draw ``u_p <
+    gold_share``; the draws come from a generator seeded by an HMAC (``SECRET_KEY``) of
+    the campaign and the worker, so the schedule is stable (a preview shows what an accept
+    gives) and unpredictable. A gold HIT is *due* when the worker has fewer gold HITs than
+    scheduled up to their position; then an open gold HIT is served, else the oldest plain
+    one (or a gold one when no plain HIT is left). Which gold HIT: each worker meets the
+    campaign's gold HITs in their own order, by the key ``pk · a_w mod (2^31 - 1)`` with a
+    multiplier ``a_w`` drawn per worker (a permutation of the ids, computed in SQL).
+"""
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 from dataclasses import dataclass
 from decimal import Decimal
 from typing import Any
 
+import numpy as np
+from django.conf import settings
 from django.db.models import (
+    BigIntegerField,
     Count,
     Exists,
     F,
@@ -17,15 +37,22 @@ from django.db.models import (
     QuerySet,
     Subquery,
     Sum,
+    Value,
 )
 from django.db.models.functions import Coalesce
 from django.utils import timezone
+from django.utils.html import format_html
+from django.utils.safestring import SafeString
 
+from crowdplatform.quality.spam import answer_digest, canonical_answer, duplicate_submissions
+
+from .kinds import KindValidationError, get_kind
 from .models import (
     HIT,
     LIVE_STATUSES,
     Assignment,
     Campaign,
+    GoldResult,
     LedgerEntry,
     QualificationType,
     WorkerBlock,
@@ -36,11 +63,12 @@ S = Assignment.Status
 
 
 def _not_blocking(worker: Any) -> Q:
-    """Campaigns whose owner has not blocked this worker."""
+    """Campaigns whose owner has not blocked this worker (none if blocked platform-wide)."""
     blocks = WorkerBlock.objects.filter(worker=worker)
     by_user = blocks.filter(requester_user=OuterRef("owner_user"))
     by_client = blocks.filter(requester_client=OuterRef("owner_client"))
-    return ~Q(Exists(by_user)) & ~Q(Exists(by_client))
+    platform = blocks.filter(requester_user__isnull=True, requester_client__isnull=True)
+    return ~Q(Exists(by_user)) & ~Q(Exists(by_client)) & ~Q(Exists(platform))
 
 
 def campaigns_open(*, now=None) -> QuerySet[Campaign]:
@@ -70,6 +98,7 @@ def hits_open_for(*, worker: Any, campaigns: QuerySet[Campaign] | None = None) -
     mine = Assignment.objects.filter(hit=OuterRef("pk"), worker=worker)
     live_all = _live_count(LIVE_STATUSES)
     live_not_rejected = _live_count(tuple(s for s in LIVE_STATUSES if s != S.REJECTED))
+    slots = F("campaign__assignments_per_hit") + F("extra_assignments")
     return (
         HIT.objects.filter(campaign__in=campaigns)
         .annotate(
@@ -78,10 +107,87 @@ def hits_open_for(*, worker: Any, campaigns: QuerySet[Campaign] | None = None) -
         .filter(mine=False)
         .filter(
             Q(is_gold=True)
-            | Q(campaign__republish_rejected=False, live__lt=F("campaign__assignments_per_hit"))
-            | Q(campaign__republish_rejected=True, live_nr__lt=F("campaign__assignments_per_hit"))
+            | Q(campaign__republish_rejected=False, live__lt=slots)
+            | Q(campaign__republish_rejected=True, live_nr__lt=slots)
         )
     )
+
+
+# --------------------------------------------------------------------------- gold schedule
+
+#: Every worker meets a gold HIT among their first this many HITs of a campaign.
+FIRST_GOLD_WITHIN = 5
+#: The prime modulus of the per-worker gold order (ids must stay below it).
+GOLD_ORDER_PRIME = 2**31 - 1
+_GOLD_ORDER_ROOT = 48271  # a primitive root modulo GOLD_ORDER_PRIME
+
+
+def _keyed(*parts: object) -> int:
+    message = ":".join(str(p) for p in ("hits.gold", *parts)).encode()
+    digest = hmac.new(settings.SECRET_KEY.encode(), message, hashlib.sha256).digest()
+    return int.from_bytes(digest[:16], "big")
+
+
+def gold_schedule(n: int, *, share: float, seed: int) -> np.ndarray:
+    """Which of positions ``0 .. n-1`` are gold (bool array of shape (n,)).
+
+    One position drawn uniformly among the first :data:`FIRST_GOLD_WITHIN`, and every
+    position with probability ``share``. A longer schedule extends a shorter one with the
+    same seed (the draws are taken in order), so a worker's past positions never change.
+    """
+    rng = np.random.default_rng(seed)
+    first = int(rng.integers(FIRST_GOLD_WITHIN))
+    out = rng.random(n) < share
+    if first < n:
+        out[first] = True
+    return out
+
+
+def gold_due(*, campaign: Campaign, worker_id: int, position: int, gold_taken: int) -> bool:
+    """Whether the HIT at ``position`` (0-based) should be gold for this worker: fewer gold
+    HITs taken than scheduled up to and including it."""
+    schedule = gold_schedule(
+        position + 1,
+        share=float(campaign.gold_share),
+        seed=_keyed("schedule", campaign.pk, worker_id),
+    )
+    return gold_taken < int(schedule.sum())
+
+
+def _gold_multiplier(worker_id: int) -> int:
+    return pow(
+        _GOLD_ORDER_ROOT, 1 + _keyed("order", worker_id) % (GOLD_ORDER_PRIME - 2), GOLD_ORDER_PRIME
+    )
+
+
+def _gold_key(worker_id: int):
+    """SQL expression of a HIT's rank in this worker's gold order."""
+    a = Value(_gold_multiplier(worker_id), output_field=BigIntegerField())
+    return (F("pk") * a) % Value(GOLD_ORDER_PRIME, output_field=BigIntegerField())
+
+
+def _gold_pk(worker_id: int, key: int) -> int:
+    """The HIT id whose gold key is ``key`` (the inverse of :func:`_gold_key`)."""
+    inverse = pow(_gold_multiplier(worker_id), -1, GOLD_ORDER_PRIME)
+    return key * inverse % GOLD_ORDER_PRIME
+
+
+def _positions(worker: Any, campaign_ids: list[int]) -> dict[int, tuple[int, int]]:
+    """Per campaign: (HITs the worker holds or did, of which gold) -- one query."""
+    rows = (
+        Assignment.objects.filter(
+            worker=worker, hit__campaign_id__in=campaign_ids, status__in=LIVE_STATUSES
+        )
+        .order_by()
+        .values("hit__campaign_id")
+        .annotate(n=Count("pk"), gold=Count("pk", filter=Q(hit__is_gold=True)))
+        .values_list("hit__campaign_id", "n", "gold")
+    )
+    return {campaign: (n, gold) for campaign, n, gold in rows}
+
+
+def _worker_id(worker: Any) -> int:
+    return worker if isinstance(worker, int) else worker.pk
 
 
 @dataclass
@@ -119,22 +225,33 @@ def campaigns_available_for(*, worker: Any) -> list[CampaignOffer]:
     eligible = [c for c in campaigns if not unmet_requirements(campaign=c, record=record)]
     if not eligible:
         return []
+    ids = [c.pk for c in eligible]
     rows = (
-        hits_open_for(
-            worker=worker, campaigns=Campaign.objects.filter(pk__in=[c.pk for c in eligible])
-        )
+        hits_open_for(worker=worker, campaigns=Campaign.objects.filter(pk__in=ids))
+        .annotate(gold_key=_gold_key(_worker_id(worker)))
         .order_by()
         .values("campaign")
         .annotate(
             n=Count("pk"),
             first_plain=Min("pk", filter=Q(is_gold=False)),
-            first_gold=Min("pk", filter=Q(is_gold=True)),
+            first_gold=Min("gold_key", filter=Q(is_gold=True)),
         )
         .values_list("campaign", "n", "first_plain", "first_gold")
     )
-    # one query for every campaign's count and preview HIT (hit_next_for's order:
-    # the oldest plain HIT, else the oldest gold one)
-    open_hits = {campaign: (n, plain or gold) for campaign, n, plain, gold in rows}
+    # two queries for every campaign's count and preview HIT (hit_next_for's choice)
+    positions = _positions(worker, ids)
+    by_pk = {c.pk: c for c in eligible}
+    open_hits = {}
+    for campaign_id, n, plain, gold_key in rows:
+        gold = _gold_pk(_worker_id(worker), gold_key) if gold_key is not None else None
+        position, gold_taken = positions.get(campaign_id, (0, 0))
+        due = gold is not None and gold_due(
+            campaign=by_pk[campaign_id],
+            worker_id=_worker_id(worker),
+            position=position,
+            gold_taken=gold_taken,
+        )
+        open_hits[campaign_id] = (n, gold if due or plain is None else plain)
     return [
         CampaignOffer(
             campaign=c,
@@ -172,12 +289,19 @@ def campaigns_locked_for(
 
 
 def hit_next_for(*, worker: Any, campaign: Campaign) -> HIT | None:
-    """The next HIT of this campaign the worker may accept (oldest first), or None."""
-    return (
-        hits_open_for(worker=worker, campaigns=Campaign.objects.filter(pk=campaign.pk))
-        .order_by("is_gold", "id")
-        .first()
-    )
+    """The next HIT of this campaign the worker may accept, or None: a gold HIT when one
+    is due by the worker's gold schedule (module doc), else the oldest plain HIT, else a
+    gold one."""
+    worker_id = _worker_id(worker)
+    open_hits = hits_open_for(worker=worker, campaigns=Campaign.objects.filter(pk=campaign.pk))
+    gold = open_hits.filter(is_gold=True).annotate(k=_gold_key(worker_id)).order_by("k").first()
+    if gold is not None:
+        position, gold_taken = _positions(worker, [campaign.pk]).get(campaign.pk, (0, 0))
+        if gold_due(
+            campaign=campaign, worker_id=worker_id, position=position, gold_taken=gold_taken
+        ):
+            return gold
+    return open_hits.filter(is_gold=False).order_by("id").first() or gold
 
 
 def assignment_active_of(*, worker: Any, hit: HIT) -> Assignment | None:
@@ -192,21 +316,25 @@ def assignments_of_worker(*, worker: Any) -> QuerySet[Assignment]:
 class Earnings:
     rewards: Decimal
     bonuses: Decimal
+    #: Rewards and bonuses taken back from a declared spammer (<= 0).
+    reversals: Decimal = Decimal("0.00")
 
     @property
     def total(self) -> Decimal:
-        return self.rewards + self.bonuses
+        return self.rewards + self.bonuses + self.reversals
 
 
 def earnings_of(*, worker: Any) -> Earnings:
     sums = LedgerEntry.objects.filter(worker=worker).aggregate(
         rewards=Sum("amount", filter=Q(kind=LedgerEntry.Kind.REWARD)),
         bonuses=Sum("amount", filter=Q(kind=LedgerEntry.Kind.BONUS)),
+        reversals=Sum("amount", filter=Q(kind=LedgerEntry.Kind.REVERSAL)),
     )
     cent = Decimal("0.01")
     return Earnings(
         rewards=Decimal(sums["rewards"] or 0).quantize(cent),
         bonuses=Decimal(sums["bonuses"] or 0).quantize(cent),
+        reversals=Decimal(sums["reversals"] or 0).quantize(cent),
     )
 
 
@@ -222,14 +350,24 @@ def earnings_by_assignment(*, worker: Any) -> dict[int, Decimal]:
 
 
 def campaigns_with_progress(queryset: QuerySet[Campaign]) -> QuerySet[Campaign]:
-    """Annotate ``n_hits`` (non-gold), ``n_approved``, ``n_submitted``, ``n_accepted``,
-    ``n_rejected`` (assignments on non-gold HITs)."""
+    """Annotate ``n_hits`` (non-gold), ``n_extra`` (slots added by dynamic overlap),
+    ``n_approved``, ``n_submitted``, ``n_accepted``, ``n_rejected`` (assignments on
+    non-gold HITs)."""
     regular = Q(hits__is_gold=False)
 
     def count(status: str) -> Count:
         return Count("hits__assignments", filter=regular & Q(hits__assignments__status=status))
 
+    extra = Subquery(
+        HIT.objects.filter(campaign=OuterRef("pk"), is_gold=False)
+        .order_by()
+        .values("campaign")
+        .annotate(s=Sum("extra_assignments"))
+        .values("s"),
+        output_field=IntegerField(),
+    )
     return queryset.annotate(
+        n_extra=Coalesce(extra, 0),
         n_hits=Count("hits", filter=regular, distinct=True),
         n_gold=Count("hits", filter=Q(hits__is_gold=True), distinct=True),
         n_approved=count(S.APPROVED),
@@ -243,7 +381,7 @@ def progress_of(campaign: Campaign) -> dict[str, int]:
     """Progress of an annotated campaign (see :func:`campaigns_with_progress`)."""
     if not hasattr(campaign, "n_hits"):
         campaign = campaigns_with_progress(Campaign.objects.filter(pk=campaign.pk)).get()
-    needed = campaign.n_hits * campaign.assignments_per_hit
+    needed = campaign.n_hits * campaign.assignments_per_hit + campaign.n_extra
     return {
         "hits": campaign.n_hits,
         "needed": needed,
@@ -253,6 +391,87 @@ def progress_of(campaign: Campaign) -> dict[str, int]:
         "rejected": campaign.n_rejected,
         "percent_done": round(100 * campaign.n_approved / needed) if needed else 0,
     }
+
+
+@dataclass(frozen=True)
+class GoldFeedback:
+    """What a worker is told right after a gold HIT in a training phase."""
+
+    correct: bool
+    #: The expected answer drawn by the kind (safe HTML).
+    expected_html: SafeString
+
+
+def gold_feedback_for(*, assignment: Assignment) -> GoldFeedback | None:
+    """The feedback on a scored gold assignment of a campaign with ``gold_feedback``;
+    None otherwise (no campaign tells which HITs were gold unless it says so)."""
+    hit = assignment.hit
+    campaign = hit.campaign
+    if not (hit.is_gold and campaign.gold_feedback):
+        return None
+    result = GoldResult.objects.filter(assignment_id=assignment.pk).first()
+    if result is None:
+        return None
+    try:
+        html = get_kind(campaign.kind).render_answer(hit.gold_answer, hit.payload)
+    except (KeyError, TypeError, ValueError):
+        html = format_html("<code>{}</code>", canonical_answer(hit.gold_answer))
+    return GoldFeedback(correct=result.correct, expected_html=SafeString(html))
+
+
+#: Statuses of assignments whose answers the duplicate check compares.
+ANSWERED = (S.SUBMITTED, S.APPROVED, S.REJECTED)
+
+
+def duplicate_answers(*, campaign_ids: list[int]) -> dict[int, frozenset[int]]:
+    """Identical answers from different accounts, for the review screen.
+
+    Only campaigns of kinds with free-form answers (``free_form_answers = True``: build
+    grids, outlines) are checked -- on categorical or rating answers honest workers agree
+    exactly all the time. Gold HITs are left out (the right answer is the same for all).
+    Within each campaign, across its HITs, answers are compared canonically
+    (:func:`crowdplatform.quality.spam.duplicate_submissions`).
+
+    Returns
+    -------
+    dict
+        assignment id -> the *other* workers who submitted exactly the same answer (only
+        assignments that have such copies).
+    """
+    free_form = [
+        c.pk
+        for c in Campaign.objects.filter(pk__in=campaign_ids).only("pk", "kind")
+        if getattr(_kind_or_none(c.kind), "free_form_answers", False)
+    ]
+    out: dict[int, frozenset[int]] = {}
+    if not free_form:
+        return out
+    rows = list(
+        Assignment.objects.filter(
+            hit__campaign_id__in=free_form, hit__is_gold=False, status__in=ANSWERED
+        )
+        .exclude(answer__isnull=True)
+        .values_list("pk", "hit__campaign_id", "worker_id", "answer")
+    )
+    by_campaign: dict[int, list[tuple[int, int, Any]]] = {}
+    for pk, campaign_id, worker_id, answer in rows:
+        by_campaign.setdefault(campaign_id, []).append((pk, worker_id, answer))
+    for items in by_campaign.values():
+        copies = duplicate_submissions((w, a) for _, w, a in items)
+        if not copies:
+            continue
+        for pk, worker_id, answer in items:
+            workers = copies.get(answer_digest(answer))
+            if workers:
+                out[pk] = frozenset(workers - {worker_id})
+    return out
+
+
+def _kind_or_none(name: str) -> Any:
+    try:
+        return get_kind(name)
+    except KindValidationError:
+        return None
 
 
 def campaigns_of_client(*, client: Any) -> QuerySet[Campaign]:

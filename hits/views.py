@@ -30,6 +30,7 @@ from .selectors import (
     campaigns_locked_for,
     earnings_by_assignment,
     earnings_of,
+    gold_feedback_for,
     hit_next_for,
     requester_name,
 )
@@ -210,6 +211,7 @@ def _render_task(
         preview=not active,
         form_action=reverse("hits:submit", args=[assignment.pk]) if active else "",
         errors=errors,
+        gold_feedback=None if active else gold_feedback_for(assignment=assignment),
     )
     return render(request, "hits/task.html", context, status=status)
 
@@ -241,6 +243,14 @@ def assignment_submit_view(request: HttpRequest, assignment_id: int) -> HttpResp
         f"Submitted — thank you! ${campaign.reward} will be credited when the requester "
         "approves your work.",
     )
+    feedback = gold_feedback_for(assignment=assignment)
+    if feedback is not None:  # training: the task page shows the expected answer
+        messages.info(
+            request,
+            "That was a control item and your answer was "
+            + ("right." if feedback.correct else "wrong: compare it with the expected answer."),
+        )
+        return redirect("hits:task", assignment_id=assignment.pk)
     if request.POST.get("next") == "1":
         return campaign_accept_next(request, campaign.pk)
     return redirect("hits:list")

@@ -347,7 +347,16 @@ class BuildKind:
     def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
         return aggregate_models(answers)
 
-    def gold_match(self, answer: dict[str, Any], gold_answer: dict[str, Any]) -> bool:
+    #: Answers are free-form (a whole grid): identical grids from different accounts are
+    #: a copy signal on the review screen (:func:`hits.selectors.duplicate_answers`).
+    free_form_answers = True
+
+    def gold_match(
+        self,
+        answer: dict[str, Any],
+        gold_answer: dict[str, Any],
+        config: dict[str, Any] | None = None,
+    ) -> bool:
         """A gold build HIT is passed by the same model anywhere on the grid."""
         return grids_equal_up_to_translation(answer.get("cells", []), gold_answer.get("cells", []))
 

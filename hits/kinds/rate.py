@@ -9,6 +9,13 @@ one to :data:`MAX_MODELS` (normally ten) models with distinct ids; an id is norm
 ``Demonstration.key`` (``"assignment:<id>"``) from :mod:`hits.datasets`.
 Answer ``{"ratings": {model_id: 1..5}}``: every model rated, nothing else.
 Aggregation per model: mean rating, ``normalised = (mean - 1) / 4`` in [0, 1], count.
+
+Config (optional) ``{"gold_tolerance": number >= 0, "gold_min_share": number in [0, 1]}``:
+a gold HIT is passed when at least ``gold_min_share`` (default 0.8, i.e. 8 of 10) of the
+ratings are within ``gold_tolerance`` (default 1) of the gold ratings
+(:func:`crowdplatform.quality.spam.ratings_match`). Comparing all ten exactly declared
+honest raters spammers. Dynamic overlap uses each answer's ratings in model order
+(:meth:`RateKind.rating_vector`).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from typing import Any
 
 from django.utils.html import escape, format_html, format_html_join
 
+from crowdplatform.quality.spam import ratings_match
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html, reject_unknown
 
@@ -25,18 +33,42 @@ MAX_MODELS = 10
 MAX_ID = 100
 LOW, HIGH = 1, 5
 LABELS = {1: "poor", 2: "fair", 3: "good", 4: "very good", 5: "excellent"}
+GOLD_TOLERANCE = 1
+GOLD_MIN_SHARE = 0.8
 
 
 # --------------------------------------------------------------------------- pure helpers
 
 
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if value == value and abs(value) != float("inf") else None
+
+
 def clean_config(config: Any) -> dict[str, Any]:
-    """The rate kind takes no campaign inputs."""
+    """The rate kind's only inputs are its tolerant gold rule (module doc)."""
     if config in (None, {}):
         return {}
     if not isinstance(config, dict):
         raise KindValidationError({"config": "must be an object"})
-    raise KindValidationError({sorted(config)[0]: "unknown field (the rate kind has no options)"})
+    reject_unknown(config, ("gold_tolerance", "gold_min_share"))
+    out: dict[str, Any] = {}
+    if "gold_tolerance" in config:
+        tolerance = _number(config["gold_tolerance"])
+        if tolerance is None or not 0 <= tolerance <= HIGH - LOW:
+            raise KindValidationError(
+                {"gold_tolerance": f"must be a number from 0 to {HIGH - LOW} (rating steps)"}
+            )
+        out["gold_tolerance"] = config["gold_tolerance"]
+    if "gold_min_share" in config:
+        share = _number(config["gold_min_share"])
+        if share is None or not 0 < share <= 1:
+            raise KindValidationError(
+                {"gold_min_share": "must be a share above 0 and at most 1 (0.8: 8 of 10)"}
+            )
+        out["gold_min_share"] = config["gold_min_share"]
+    return out
 
 
 def clean_payload(payload: Any) -> dict[str, Any]:
@@ -180,6 +212,29 @@ class RateKind:
 
     def aggregate(self, payload: dict[str, Any], answers: list[dict[str, Any]]) -> dict[str, Any]:
         return aggregate_ratings(answers)
+
+    def gold_match(
+        self,
+        answer: dict[str, Any],
+        gold_answer: dict[str, Any],
+        config: dict[str, Any] | None = None,
+    ) -> bool:
+        """Tolerant: ``gold_min_share`` of the ratings within ``gold_tolerance`` of gold."""
+        config = config or {}
+        gold = (gold_answer or {}).get("ratings") or {}
+        given = (answer or {}).get("ratings") or {} if isinstance(answer, dict) else {}
+        ids = sorted(gold)
+        return ratings_match(
+            [_rating(given.get(i)) for i in ids],
+            [gold[i] for i in ids],
+            tolerance=config.get("gold_tolerance", GOLD_TOLERANCE),
+            min_share=config.get("gold_min_share", GOLD_MIN_SHARE),
+        )
+
+    def rating_vector(self, answer: dict[str, Any], payload: dict[str, Any]) -> list[float]:
+        """The answer's ratings in the payload's model order (dynamic overlap)."""
+        ratings = (answer or {}).get("ratings") or {}
+        return [float(ratings[m["id"]]) for m in payload.get("models", [])]
 
 
 KIND = register(RateKind())

@@ -20,7 +20,7 @@ from hits.kinds import KindValidationError, get_kind
 from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
 from hits.qualifications import describe, unmet_requirements, worker_record
 
-from .quality import gold_record, worker_is_blocked
+from .quality import gold_record, hit_overlap_update, worker_is_blocked
 
 S = Assignment.Status
 
@@ -77,7 +77,7 @@ def assignment_accept(
         )
         if not locked.is_gold:
             live = Assignment.objects.filter(hit=locked, status__in=live_statuses(campaign)).count()
-            if live >= campaign.assignments_per_hit:
+            if live >= campaign.assignments_per_hit + locked.extra_assignments:
                 raise HitRefused("full", "This HIT has all the workers it needs; pick another one.")
         try:
             with transaction.atomic():
@@ -107,7 +107,8 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
 
     Raises HitRefused when the assignment is no longer accepted or its time is up (it
     is then marked expired), and KindValidationError for a bad or blank answer (the
-    assignment stays accepted, the worker can fix it). A robot client's campaign with a
+    assignment stays accepted, the worker can fix it). A plain HIT of a campaign with
+    dynamic overlap may get one more slot (:func:`hits.services.quality.hit_overlap_update`). A robot client's campaign with a
     ``callback_url`` is told (``assignment.submitted``) in the same transaction.
     """
     now = now or timezone.now()
@@ -138,6 +139,10 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
             gold_record(assignment=assignment)  # reads the submitted row itself
         assignment.refresh_from_db()
         events.delivery_for_submission(assignment=assignment, campaign=campaign)
+    if not hit.is_gold and campaign.max_assignments_per_hit:
+        # after the submission's own transaction: it locks the HIT row, which accepts
+        # take before the assignment rows (one lock order)
+        hit_overlap_update(hit=hit)
     return assignment
 
 

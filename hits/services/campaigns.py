@@ -25,7 +25,13 @@ from crowdplatform.core import http
 from crowdplatform.core.errors import Conflict, InvalidInput
 from hits import events
 from hits.kinds import KindValidationError, get_kind
-from hits.models import HIT, Campaign, QualificationRequirement, QualificationType
+from hits.models import (
+    HIT,
+    QUALITY_FIELDS,
+    Campaign,
+    QualificationRequirement,
+    QualificationType,
+)
 
 # At most this many per-item errors are reported at once (the rest are summarised).
 MAX_REPORTED_ERRORS = 20
@@ -47,8 +53,7 @@ UPDATABLE_FIELDS = frozenset(
         "instructions",
         "config",
         "republish_rejected",
-        "spam_min_gold",
-        "spam_max_error_rate",
+        *QUALITY_FIELDS,
         "callback_url",
         *LOCKED_AFTER_PUBLISHING,
     }
@@ -347,16 +352,20 @@ def campaign_create(
     owner_client: Any = None,
     publish: bool = False,
     republish_rejected: bool = False,
-    spam_min_gold: int = 3,
-    spam_max_error_rate: Decimal = Decimal("0.5"),
     callback_url: str = "",
+    **quality: Any,
 ) -> Campaign:
     """Create a campaign with its HITs, validated by the kind; nothing is stored on error.
 
     ``callback_url`` (robot clients' campaigns): where ``assignment.submitted`` and
     ``campaign.finished`` are POSTed; refused (``InvalidInput`` naming ``callback_url``)
-    when it is not http(s) or points at a private host.
+    when it is not http(s) or points at a private host. ``quality`` takes the fields of
+    :data:`hits.models.QUALITY_FIELDS` (gold share and feedback, the spam rule, dynamic
+    overlap); the model's defaults apply to the others.
     """
+    unknown = set(quality) - set(QUALITY_FIELDS)
+    if unknown:
+        raise TypeError(f"campaign_create takes no {', '.join(sorted(unknown))}")
     if (owner_user is None) == (owner_client is None):
         raise ValueError("a campaign has exactly one owner: a requester or a robot client")
     callback_url = (callback_url or "").strip()
@@ -381,9 +390,8 @@ def campaign_create(
         owner_user=owner_user,
         owner_client=owner_client,
         republish_rejected=republish_rejected,
-        spam_min_gold=spam_min_gold,
-        spam_max_error_rate=spam_max_error_rate,
         callback_url=callback_url,
+        **quality,
     )
     HIT.objects.bulk_create(
         [

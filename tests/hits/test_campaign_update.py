@@ -173,7 +173,10 @@ def change_form(campaign: Campaign, **overrides) -> dict:
         "auto_approval_delay": "3 00:00:00",
         "config": '{"strict": false}',
         "spam_min_gold": 3,
-        "spam_max_error_rate": "0.5",
+        "spam_max_upper": "0.4",
+        "gold_share": "0.1",
+        "overlap_confidence": "0.95",
+        "overlap_max_width": "1.0",
         "requirements-TOTAL_FORMS": 0,
         "requirements-INITIAL_FORMS": 0,
     }

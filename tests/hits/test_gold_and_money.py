@@ -49,16 +49,18 @@ def test_kind_gold_match_is_used_when_defined(worker, monkeypatch):
 
 
 def test_repeated_wrong_gold_declares_a_spammer(worker):
-    campaign = CampaignFactory(spam_min_gold=3, spam_max_error_rate=Decimal("0.5"))
+    """Wilson rule with the defaults (upper bound < 0.4, K >= 3): 0 right of 5 is not
+    enough evidence (upper 0.43), 0 of 6 is (upper 0.39)."""
+    campaign = CampaignFactory(spam_min_gold=3)
     sibling = CampaignFactory(owner_user=campaign.owner_user)  # same requester
     elsewhere = CampaignFactory()  # another requester
-    golds = [HITFactory(campaign=campaign, is_gold=True, gold_answer=GOLD_YES) for _ in range(3)]
+    golds = [HITFactory(campaign=campaign, is_gold=True, gold_answer=GOLD_YES) for _ in range(6)]
     earlier = do(HITFactory(campaign=sibling), worker, "yes")
     kept = do(HITFactory(campaign=elsewhere), worker, "yes")
-    do(golds[0], worker, "yes")
-    do(golds[1], worker, "no")
-    assert not WorkerBlock.objects.exists()  # 1 wrong of 2: not enough gold yet
-    do(golds[2], worker, "no")  # 2 wrong of 3 > 50 %
+    for gold in golds[:5]:
+        do(gold, worker, "no")
+    assert not WorkerBlock.objects.exists()  # 0 of 5: not sure enough yet
+    do(golds[5], worker, "no")  # 0 of 6
     block = WorkerBlock.objects.get()
     assert (block.worker, block.requester_user) == (worker, campaign.owner_user)
     statuses = dict(Assignment.objects.values_list("pk", "status"))
@@ -75,11 +77,12 @@ def test_repeated_wrong_gold_declares_a_spammer(worker):
 
 def test_wrong_gold_for_another_requester_does_not_count(worker):
     """The gold record is per requester: mistakes made elsewhere block nobody here."""
-    elsewhere = CampaignFactory(spam_min_gold=2, spam_max_error_rate=Decimal("0.5"))
-    campaign = CampaignFactory(spam_min_gold=2, spam_max_error_rate=Decimal("0.5"))
-    do(HITFactory(campaign=elsewhere, is_gold=True, gold_answer=GOLD_YES), worker, "no")
-    do(HITFactory(campaign=campaign, is_gold=True, gold_answer=GOLD_YES), worker, "no")
-    # one wrong of one gold answer per requester: below spam_min_gold for both
+    elsewhere = CampaignFactory()
+    campaign = CampaignFactory()
+    for c in (elsewhere, campaign):
+        for _ in range(5):
+            do(HITFactory(campaign=c, is_gold=True, gold_answer=GOLD_YES), worker, "no")
+    # 0 right of 5 per requester is not enough; 0 of 10 together would be
     assert not WorkerBlock.objects.exists()
     assert not Assignment.objects.filter(status=S.REJECTED).exists()
 

@@ -14,6 +14,7 @@ from django.test.utils import CaptureQueriesContext
 from django.utils import timezone
 
 from hits.models import Assignment, QualificationRequirement
+from hits.selectors import hit_next_for
 from hits.services import assignment_approve, worker_block_for_campaign, worker_bonus
 from tests.factories import UserFactory
 from tests.hits.factories import AssignmentFactory, CampaignFactory, HITFactory
@@ -53,25 +54,36 @@ def test_list_groups_hits_by_campaign_with_reward_time_and_count(web):
 def test_preview_shows_the_hit_accept_would_give_in_a_query_count_not_growing_with_campaigns(
     web, worker
 ):
+    """The Preview button of each campaign is hit_next_for's choice (gold when the
+    worker's schedule says so, else the oldest plain HIT), in a constant query count."""
     gold_answer = {"value": "yes", "comment": ""}
+    campaigns = []
 
-    def campaign_with_hits() -> list[int]:
+    def campaign_with_hits() -> None:
         campaign = CampaignFactory()
-        gold = HITFactory(campaign=campaign, is_gold=True, gold_answer=gold_answer)
-        return [gold.pk, *(h.pk for h in HITFactory.create_batch(2, campaign=campaign))]
+        HITFactory(campaign=campaign, is_gold=True, gold_answer=gold_answer)
+        HITFactory.create_batch(2, campaign=campaign)
+        campaigns.append(campaign)
 
-    gold, plain, second = campaign_with_hits()
+    def previews_match(page: str) -> None:
+        for campaign in campaigns:
+            nxt = hit_next_for(worker=worker, campaign=campaign)
+            assert nxt is not None and f'href="/hits/{nxt.pk}/"' in page
+
+    campaign_with_hits()
     with CaptureQueriesContext(connection) as one:
         page = web.get("/hits/").content.decode()
-    assert f'href="/hits/{plain}/"' in page and f'href="/hits/{gold}/"' not in page
+    previews_match(page)
     for _ in range(4):
         campaign_with_hits()
     with CaptureQueriesContext(connection) as five:
-        assert web.get("/hits/").content.decode().count('class="hit-offer"') == 5
+        page = web.get("/hits/").content.decode()
+    assert page.count('class="hit-offer"') == 5
     assert len(five) == len(one)
-    AssignmentFactory(hit_id=plain, worker=worker)  # taken: the next plain HIT is previewed
-    page = web.get("/hits/").content.decode()
-    assert f'href="/hits/{second}/"' in page and f'href="/hits/{plain}/"' not in page
+    previews_match(page)
+    for campaign in campaigns:  # taken: the preview moves on with the schedule
+        AssignmentFactory(hit=hit_next_for(worker=worker, campaign=campaign), worker=worker)
+    previews_match(web.get("/hits/").content.decode())
     only_gold = CampaignFactory()
     left = HITFactory(campaign=only_gold, is_gold=True, gold_answer=gold_answer)
     assert f'href="/hits/{left.pk}/"' in web.get("/hits/").content.decode()
