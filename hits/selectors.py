@@ -143,13 +143,18 @@ def gold_schedule(n: int, *, share: float, seed: int) -> np.ndarray:
     return out
 
 
+def gold_seed(campaign_id: int, worker_id: int) -> int:
+    """The seed of this worker's gold schedule in this campaign (secret-keyed)."""
+    return _keyed("schedule", campaign_id, worker_id)
+
+
 def gold_due(*, campaign: Campaign, worker_id: int, position: int, gold_taken: int) -> bool:
     """Whether the HIT at ``position`` (0-based) should be gold for this worker: fewer gold
     HITs taken than scheduled up to and including it."""
     schedule = gold_schedule(
         position + 1,
         share=float(campaign.gold_share),
-        seed=_keyed("schedule", campaign.pk, worker_id),
+        seed=gold_seed(campaign.pk, worker_id),
     )
     return gold_taken < int(schedule.sum())
 
