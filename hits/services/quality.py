@@ -138,24 +138,17 @@ def worker_unblock(*, block: WorkerBlock) -> None:
     WorkerBlock.objects.filter(pk=block.pk).delete()
 
 
-def _takes_config(match: Any) -> bool:
-    try:
-        params = inspect.signature(match).parameters.values()
-    except (TypeError, ValueError):
-        return True
-    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    return len(positional) >= 3 or any(p.kind == p.VAR_POSITIONAL for p in params)
-
-
 def gold_matches(
     *, kind_name: str, answer: Any, gold_answer: Any, config: dict[str, Any] | None = None
 ) -> bool:
-    """Whether an answer passes a gold item, by the kind's tolerant rule if it has one."""
+    """Whether an answer passes a gold item: the kind's ``gold_match`` if it has one (a
+    ``gold_match`` with a ``config`` parameter gets the campaign's, e.g. the rate kind's
+    tolerance or the outline kind's IoU threshold), else canonical JSON equality."""
     kind = get_kind(kind_name)
     match = getattr(kind, "gold_match", None)
     if callable(match):
-        if _takes_config(match):
-            return bool(match(answer, gold_answer, config or {}))
+        if "config" in inspect.signature(match).parameters:
+            return bool(match(answer, gold_answer, config=config or {}))
         return bool(match(answer, gold_answer))  # a kind written before configs
     return canonical_answer(answer) == canonical_answer(gold_answer)
 
