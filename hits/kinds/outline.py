@@ -568,6 +568,7 @@ def render_outlines(answer: Mapping[str, Any], payload: Mapping[str, Any]) -> st
 
 class OutlineKind:
     name = "outline"
+    free_form_answers = True  # identical outlines from two accounts are suspicious
     label = "Outline objects in an image (polygons, named)"
     template = "hits/kinds/outline.html"
 
