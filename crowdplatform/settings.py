@@ -438,6 +438,46 @@ APP_SETTINGS: list[Setting] = [
         minimum=60,
         group="Learning",
     ),
+    # robot jobs
+    Setting(
+        "ROBOT_JOB_LEASE_SECONDS",
+        int,
+        300,
+        "Lease of a claimed robot job when the claim names none; each progress report renews it. A job whose lease runs out goes back to pending.",
+        env="ROBOT_JOB_LEASE_SECONDS",
+        minimum=5,
+        maximum=86400,
+        group="Robot jobs",
+    ),
+    Setting(
+        "ROBOT_JOB_MAX_LEASE_SECONDS",
+        int,
+        3600,
+        "Longest lease a robot may ask for in a claim (a 400 above).",
+        env="ROBOT_JOB_MAX_LEASE_SECONDS",
+        minimum=5,
+        maximum=7 * 86400,
+        group="Robot jobs",
+    ),
+    Setting(
+        "ROBOT_JOB_MAX_ATTEMPTS",
+        int,
+        5,
+        "Claims of one job: once its lease has run out this many times the job is failed instead of pending again.",
+        env="ROBOT_JOB_MAX_ATTEMPTS",
+        minimum=1,
+        maximum=100,
+        group="Robot jobs",
+    ),
+    Setting(
+        "ROBOT_JOB_SWEEP_SECONDS",
+        float,
+        30.0,
+        "Beat period of the task that returns robot jobs with an expired lease to pending.",
+        env="ROBOT_JOB_SWEEP_SECONDS",
+        minimum=5,
+        group="Robot jobs",
+    ),
 ]
 bind(APP_SETTINGS, globals())
 
@@ -461,6 +501,7 @@ INSTALLED_APPS = [
     "hits",
     "tilegame",
     "robots.learning",
+    "robots.jobs",
 ]
 
 MIDDLEWARE = [

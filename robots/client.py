@@ -11,6 +11,11 @@ another machine would do it::
                                   image_id=image["id"])
     label = robot.wait_for_label(request["id"], timeout=600)
 
+    job = robot.claim_job()               # the oldest pending robot job, under a lease
+    if job is not None:
+        robot.report_progress(job, {"placed": 3, "of": 12})
+        robot.report_outcome(job, "done", {"built": True})
+
 Errors raise :class:`CrowdPlatformError` carrying the HTTP status and the JSON body
 (``{"detail": ...}`` or per-field messages).
 """
@@ -22,6 +27,7 @@ import hashlib
 import hmac
 import json
 import time
+import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -232,7 +238,118 @@ class Client:
     def imitation_models(self) -> Iterator[dict[str, Any]]:
         return self.paginate("/api/v1/imitation/models/")
 
+    # -- robot jobs ----------------------------------------------------------------------
+    def robot_jobs(
+        self, status: str | None = None, kind: str | None = None
+    ) -> Iterator[dict[str, Any]]:
+        """Your jobs, oldest first (``status``: pending, claimed, running, done, failed,
+        cancelled; ``kind``: build_model, sort_bottle, grasp_object, generic)."""
+        filters = {k: v for k, v in {"status": status, "kind": kind}.items() if v is not None}
+        return self.paginate("/api/v1/robot-jobs/", **filters)
+
+    def robot_job(self, job_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("GET", f"/api/v1/robot-jobs/{job_id}/")
+        return result
+
+    def claim_jobs(
+        self,
+        *,
+        limit: int = 1,
+        lease_seconds: int | None = None,
+        kinds: Sequence[str] | None = None,
+        claim_id: str | None = None,
+        retries: int = 2,
+    ) -> list[dict[str, Any]]:
+        """Claim up to ``limit`` of your oldest pending jobs under a lease; returns them
+        (oldest first, possibly none). Each job carries its ``claim_id``.
+
+        The claim is idempotent: it is sent with one ``claim_id`` (a fresh UUID unless
+        given), and a connection error or a 5xx is retried ``retries`` times with the same
+        id, so a claim whose answer was lost returns the jobs it took, never more.
+        """
+        body: dict[str, Any] = {"claim_id": claim_id or uuid.uuid4().hex, "limit": limit}
+        if lease_seconds is not None:
+            body["lease_seconds"] = lease_seconds
+        if kinds:
+            body["kinds"] = list(kinds)
+        result: dict[str, Any] = self._retried("POST", "/api/v1/robot-jobs/claim/", body, retries)
+        jobs: list[dict[str, Any]] = result["jobs"]
+        return jobs
+
+    def claim_job(
+        self,
+        *,
+        lease_seconds: int | None = None,
+        kinds: Sequence[str] | None = None,
+        claim_id: str | None = None,
+        retries: int = 2,
+    ) -> dict[str, Any] | None:
+        """Claim your oldest pending job (see :meth:`claim_jobs`); None when none is pending."""
+        jobs = self.claim_jobs(
+            limit=1, lease_seconds=lease_seconds, kinds=kinds, claim_id=claim_id, retries=retries
+        )
+        return jobs[0] if jobs else None
+
+    def report_progress(
+        self,
+        job: int | Mapping[str, Any],
+        progress: Mapping[str, Any],
+        *,
+        claim_id: str | None = None,
+        retries: int = 2,
+    ) -> dict[str, Any]:
+        """Report progress on a claimed job (a JSON object; it replaces the last report)
+        and renew its lease. ``job`` is its id or the job as claimed (then its claim id is
+        sent too, and a 409 says the lease was lost or the job cancelled)."""
+        job_id, held_by = self._job_ref(job, claim_id)
+        body: dict[str, Any] = {"progress": dict(progress)}
+        if held_by:
+            body["claim_id"] = held_by
+        path = f"/api/v1/robot-jobs/{job_id}/progress/"
+        result: dict[str, Any] = self._retried("POST", path, body, retries)
+        return result
+
+    def report_outcome(
+        self,
+        job: int | Mapping[str, Any],
+        status: str,
+        outcome: Mapping[str, Any] | None = None,
+        *,
+        claim_id: str | None = None,
+        retries: int = 2,
+    ) -> dict[str, Any]:
+        """Finish a claimed job: ``status`` is ``done`` or ``failed``, ``outcome`` a JSON
+        object. Final and idempotent: the same report again returns the job unchanged (so
+        it is retried on connection errors); a different one raises with status 409."""
+        job_id, held_by = self._job_ref(job, claim_id)
+        body: dict[str, Any] = {"status": status, "outcome": dict(outcome or {})}
+        if held_by:
+            body["claim_id"] = held_by
+        path = f"/api/v1/robot-jobs/{job_id}/outcome/"
+        result: dict[str, Any] = self._retried("POST", path, body, retries)
+        return result
+
     # -- helpers -----------------------------------------------------------------------
+    @staticmethod
+    def _job_ref(job: int | Mapping[str, Any], claim_id: str | None) -> tuple[int, str | None]:
+        if isinstance(job, Mapping):
+            return int(job["id"]), claim_id or job.get("claim_id") or None
+        return int(job), claim_id
+
+    def _retried(self, method: str, path: str, body: dict[str, Any], retries: int) -> Any:
+        """An idempotent call: retried on connection errors, timeouts and 5xx answers."""
+        for attempt in range(retries + 1):
+            try:
+                return self.request(method, path, json=body)
+            except (requests.ConnectionError, requests.Timeout):
+                if attempt >= retries:
+                    raise
+            except CrowdPlatformError as exc:
+                if exc.status < 500 or attempt >= retries:
+                    raise
+            time.sleep(min(0.5 * 2**attempt, 5.0))
+        raise AssertionError("unreachable")  # pragma: no cover
+
     def _with_file(
         self,
         method: str,

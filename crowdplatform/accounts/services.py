@@ -14,7 +14,7 @@ from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile
 
 REQUESTERS_GROUP = "requesters"
 # Apps whose models requesters manage in the admin.
-REQUESTER_APPS = ("hits", "labels", "media", "webhooks", "tilegame", "learning")
+REQUESTER_APPS = ("hits", "labels", "media", "webhooks", "tilegame", "learning", "jobs")
 # Models of other apps that requesters may look at or act on. Not auth.User: like
 # Mechanical Turk, a requester knows workers by name and id, never their email address.
 REQUESTER_EXTRA = {

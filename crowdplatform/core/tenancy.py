@@ -73,6 +73,7 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "tilegame.playerstats": PLATFORM,
     "tilegame.honeypotresult": PLATFORM,
     "learning.goalmodelversion": SHARED,
+    "jobs.robotjob": ("client:client",),
 }
 
 

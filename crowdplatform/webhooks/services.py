@@ -50,6 +50,7 @@ EVENTS: dict[str, str] = {
     "campaign.finished": "A campaign finished: its id, title, kind and progress.",
     "assignment.submitted": "A worker submitted an assignment of the client's campaign.",
     "goal_model.trained": "A goal-model version finished training (ready or failed).",
+    "robot_job.created": "A robot job was created for the client: its id, kind, key and payload.",
 }
 
 

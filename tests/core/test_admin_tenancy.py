@@ -99,6 +99,9 @@ def _world(tag: str, group) -> dict[str, list]:
         qualification_type=qualification, worker=worker, score=1, taken_at=timezone.now()
     )
     WorkerBlock.objects.create(requester_user=owner, worker=worker, reason="spam")
+    from robots.jobs.services import job_create
+
+    job_create(client=client, kind="build_model", key=f"job-{tag}", payload={"tag": tag})
     del made, image, own_group, delivery
     return {"owner": owner, "client": client}
 

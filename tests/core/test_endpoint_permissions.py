@@ -71,6 +71,12 @@ API_RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/v1/imitation/train/"): ROBOT_OR_STAFF,
     ("GET", "/api/v1/imitation/models/"): ROBOT_OR_STAFF,
     ("GET", "/api/v1/imitation/models/{version}/"): ROBOT_OR_STAFF,
+    # robot jobs (robots.jobs.api)
+    ("GET", "/api/v1/robot-jobs/"): ROBOT,
+    ("GET", "/api/v1/robot-jobs/{id}/"): ROBOT,
+    ("POST", "/api/v1/robot-jobs/claim/"): ROBOT,
+    ("POST", "/api/v1/robot-jobs/{id}/progress/"): ROBOT,
+    ("POST", "/api/v1/robot-jobs/{id}/outcome/"): ROBOT,
 }
 
 # Permission classes an API view may use (AllowAny, or none at all, is never right here).
@@ -288,6 +294,15 @@ def _own_group(robot) -> tuple[int, Callable[[], Any]]:
     return group.pk, lambda: Label.objects.filter(group=group).count()
 
 
+def _robot_job(robot) -> tuple[int, Callable[[], Any]]:
+    from robots.jobs.models import RobotJob
+    from robots.jobs.services import job_claim, job_create
+
+    made, _ = job_create(client=robot[0], kind="build_model", key="perm", payload={"n": 1})
+    job_claim(client=robot[0], claim_id="perm-claim")
+    return made.pk, lambda: RobotJob.objects.filter(pk=made.pk).values().get()
+
+
 def _game_session(worker_client, robot) -> tuple[int, Callable[[], Any]]:
     from tests.tilegame.game_factories import Player, playable_group
     from tilegame.models import GameSession
@@ -315,6 +330,9 @@ OWNED: dict[str, str] = {
     "/api/v1/campaigns/{id}/results/": "campaign",
     "/api/v1/game/sessions/{id}/": "game_session",
     "/api/v1/game/sessions/{id}/moves/": "game_session",
+    "/api/v1/robot-jobs/{id}/": "robot_job",
+    "/api/v1/robot-jobs/{id}/progress/": "robot_job",
+    "/api/v1/robot-jobs/{id}/outcome/": "robot_job",
 }
 WELL_FORMED: dict[str, dict[str, Any]] = {
     "/api/v1/game/sessions/{id}/moves/": {
@@ -323,6 +341,8 @@ WELL_FORMED: dict[str, dict[str, Any]] = {
         "actions": [],
         "digest": "0" * 64,
     },
+    "/api/v1/robot-jobs/{id}/progress/": {"progress": {"placed": 1}},
+    "/api/v1/robot-jobs/{id}/outcome/": {"status": "done", "outcome": {}},
 }
 # Detail paths with no owner: goal models are shared by every robot client.
 SHARED = {"/api/v1/imitation/models/{version}/"}
@@ -349,9 +369,12 @@ def test_someone_elses_object_is_404_and_stays_unchanged(
     elif builder == "game_session":
         pk, snapshot = _game_session(worker_client, robot)
     else:
-        pk, snapshot = {"image": _image, "label_request": _label_request, "own_group": _own_group}[
-            builder
-        ](robot)
+        pk, snapshot = {
+            "image": _image,
+            "label_request": _label_request,
+            "own_group": _own_group,
+            "robot_job": _robot_job,
+        }[builder](robot)
     owner_api = worker_client if builder == "game_session" else robot_api
     outsider = session_client(stranger) if builder == "game_session" else other_robot_api
     before = snapshot()
@@ -374,6 +397,7 @@ LISTS = {
     "/api/v1/label-requests/": "label_request",
     "/api/v1/attribute-groups/": "own_group",
     "/api/v1/campaigns/": "campaign",
+    "/api/v1/robot-jobs/": "robot_job",
 }
 
 
@@ -391,6 +415,7 @@ def test_another_clients_lists_and_filters_show_none_of_robot_as_objects(
         "label_request": _label_request(robot)[0],
         "own_group": _own_group(robot)[0],
         "campaign": _campaign(robot_api)[0],
+        "robot_job": _robot_job(robot)[0],
     }
     for path, kind in LISTS.items():
         mine = {row["id"] for row in robot_api.get(path).json()["results"]}
