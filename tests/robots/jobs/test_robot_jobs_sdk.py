@@ -24,7 +24,9 @@ def arm():
 
 @pytest.fixture
 def sdk(live_server, arm):
-    return Client(live_server.url, robot_token_issue(client=arm))
+    robot = Client(live_server.url, robot_token_issue(client=arm))
+    yield robot
+    robot.session.close()  # no kept-alive connection (and server thread) outlives the test
 
 
 def test_a_robot_works_through_its_queue_with_the_sdk(sdk, arm):
