@@ -589,7 +589,7 @@ STORAGES = {
     "default": {"BACKEND": "django.core.files.storage.FileSystemStorage"},
     "staticfiles": {
         "BACKEND": (
-            "whitenoise.storage.CompressedManifestStaticFilesStorage"
+            "crowdplatform.core.storage.StaticFilesStorage"
             if PRODUCTION
             else "django.contrib.staticfiles.storage.StaticFilesStorage"
         )
@@ -620,7 +620,16 @@ CELERY_BROKER_URL = REDIS_URL or "memory://"
 CELERY_RESULT_BACKEND = REDIS_URL or "cache+memory://"
 CELERY_TASK_ALWAYS_EAGER = not REDIS_URL
 CELERY_TASK_EAGER_PROPAGATES = True
-CELERY_BEAT_SCHEDULE: dict[str, dict] = {}
+# The beat schedule is crowdplatform.celery.beat_schedule() (one place, periods from settings).
+# A task a killed worker had taken comes back after the visibility timeout: above the longest
+# task (goal-model training) and the longest retry countdown (webhooks: 10 min), and short
+# enough that nothing waits an hour; lost webhook deliveries come back sooner, by the sweeper.
+CELERY_TASK_MAX_COUNTDOWN = 600
+CELERY_BROKER_TRANSPORT_OPTIONS = {
+    "visibility_timeout": max(
+        900, IMITATION_TRAIN_TIME_LIMIT + 120, CELERY_TASK_MAX_COUNTDOWN + 120
+    )  # noqa: F821
+}
 
 REST_FRAMEWORK = {
     "DEFAULT_AUTHENTICATION_CLASSES": [

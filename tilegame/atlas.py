@@ -1,4 +1,4 @@
-"""The session's tiles compiled into one atlas PNG (Pillow), cached by content.
+"""The session's tiles compiled into one atlas image (Pillow), cached by content.
 
 Layout: square tiles of ``tile_size`` pixels (``TILEGAME_TILE_SIZE``, default 128), tile
 ``i`` of the session's tile set at column ``i % columns``, row ``i // columns``, with
@@ -10,7 +10,7 @@ Caching, two layers:
 * a tile crop (decoding the source image is the expensive part) is cached as PNG bytes in
   Django's cache under the source image's SHA-256, the box and the size;
 * the atlas is stored once in the default storage under
-  ``tilegame/atlas/<key[:2]>/<key>.png``, where ``key`` is the SHA-256 of the tile list
+  ``tilegame/atlas/<key[:2]>/<key>.webp`` (lossless; ``.png`` where that is smaller), where ``key`` is the SHA-256 of the tile list
   (image SHA-256 and box of every tile, in order), the size and the layout version: the
   same tiles in the same order reuse the same file. The name reveals no label or client.
 """
@@ -105,22 +105,36 @@ def _tile_image(label: Label, size: int) -> PILImage.Image:
     return tile
 
 
+def atlas_encode(sheet: PILImage.Image) -> tuple[str, bytes]:
+    """The atlas as lossless WebP when that is smaller than PNG (it nearly always is for
+    photos), else PNG: every pixel the same either way, fewer bytes on a phone."""
+    png = io.BytesIO()
+    sheet.save(png, format="PNG", optimize=True)
+    webp = io.BytesIO()
+    sheet.save(webp, format="WEBP", lossless=True, method=4)
+    if webp.tell() < png.tell():
+        return "webp", webp.getvalue()
+    return "png", png.getvalue()
+
+
 def atlas_build(*, labels: Sequence[Label], tile_size: int) -> Atlas:
     """The atlas of ``labels`` (in tile order), built and stored unless it exists."""
     columns, rows = atlas_layout(len(labels))
     key = atlas_key(labels, tile_size)
-    name = f"tilegame/atlas/{key[:2]}/{key}.png"
+    base = f"tilegame/atlas/{key[:2]}/{key}"
     cache_key = f"tilegame:atlas:{key}"
     stored = cache.get(cache_key)
-    if stored is None and default_storage.exists(name):
-        stored = name
+    if stored is None:
+        stored = next(
+            (f"{base}.{ext}" for ext in ("webp", "png") if default_storage.exists(f"{base}.{ext}")),
+            None,
+        )
     if stored is None:
         sheet = PILImage.new("RGB", (columns * tile_size, rows * tile_size), "white")
         for i, label in enumerate(labels):
             tile = _tile_image(label, tile_size)
             sheet.paste(tile, ((i % columns) * tile_size, (i // columns) * tile_size))
-        out = io.BytesIO()
-        sheet.save(out, format="PNG")
-        stored = default_storage.save(name, ContentFile(out.getvalue()))
+        ext, data = atlas_encode(sheet)
+        stored = default_storage.save(f"{base}.{ext}", ContentFile(data))
     cache.set(cache_key, stored, TILE_CACHE_SECONDS)
     return Atlas(name=stored, tile_size=tile_size, columns=columns, rows=rows, count=len(labels))

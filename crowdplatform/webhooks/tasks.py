@@ -28,7 +28,7 @@ from crowdplatform.webhooks.services import (
     reject_on_worker_lost=True,
     autoretry_for=(WebhookTransientError, DatabaseError, BrokerError),
     retry_backoff=True,
-    retry_backoff_max=1800,
+    retry_backoff_max=600,  # CELERY_TASK_MAX_COUNTDOWN: below the visibility timeout
     retry_jitter=True,
     max_retries=30,  # the bound of WEBHOOK_MAX_RETRIES; the task stops at the setting itself
     time_limit=90,

@@ -39,3 +39,20 @@ def test_beat_periods_come_from_settings(settings):
 
     settings.WEBHOOK_SWEEP_SECONDS = 42.0
     assert beat_schedule()["webhooks: re-enqueue lost deliveries"]["schedule"] == 42.0
+
+
+def test_the_visibility_timeout_outlasts_every_task_and_countdown(settings):
+    """A task taken by a worker that dies is redelivered after the visibility timeout; one
+    redelivered while it still runs (or still waits out its countdown) would run twice."""
+    from crowdplatform.celery import app
+
+    timeout = settings.CELERY_BROKER_TRANSPORT_OPTIONS["visibility_timeout"]
+    for name, task in app.tasks.items():
+        if name.startswith("celery."):
+            continue
+        limit = task.time_limit or app.conf.task_time_limit
+        assert limit < timeout, name
+        backoff = getattr(task, "retry_backoff_max", 0) or 0
+        assert backoff <= settings.CELERY_TASK_MAX_COUNTDOWN < timeout, name
+    assert timeout > settings.IMITATION_TRAIN_TIME_LIMIT
+    assert timeout <= 3600  # not kombu's one-hour default

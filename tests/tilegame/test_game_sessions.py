@@ -63,14 +63,15 @@ def test_nothing_in_the_response_names_a_label_an_image_or_a_robot(worker_client
     assert tokens.isdisjoint(t["token"] for t in again["tiles"] if "token" in t)
 
 
-def test_the_atlas_is_one_png_with_every_tile_and_is_reused(worker_client, group):
+def test_the_atlas_is_one_image_with_every_tile_and_is_reused(worker_client, group):
     data = worker_client.post("/api/v1/game/sessions/", {}, format="json").json()
     atlas = data["atlas"]
     assert atlas["columns"] * atlas["rows"] >= len(data["tiles"])
     name = GameSession.objects.get(pk=data["id"]).atlas_name
     with default_storage.open(name) as fh:
-        image = PILImage.open(io.BytesIO(fh.read()))
-        assert image.format == "PNG"
+        data_bytes = fh.read()
+        image = PILImage.open(io.BytesIO(data_bytes))
+        assert image.format in ("PNG", "WEBP") and name.endswith(image.format.lower())
         assert image.size == (atlas["width"], atlas["height"])
         assert atlas["width"] == atlas["columns"] * atlas["tile_size"]
     assert atlas["url"].endswith(name.split("/")[-1])
@@ -185,3 +186,22 @@ def test_a_stranger_cannot_see_or_play_another_players_session(worker_client, st
     play = GameSession.objects.get(pk=player.id)
     assert play.actions_verified == 0 and play.refusals == 0  # a stranger counts nothing
     assert player.submit().status_code == 200
+
+
+def test_the_atlas_is_the_smaller_lossless_encoding():
+    """WebP (lossless) when it is smaller than PNG, the same pixels either way."""
+    import random
+
+    from tilegame.atlas import atlas_encode
+
+    rng = random.Random(3)
+    photo = PILImage.new("RGB", (256, 256))
+    photo.putdata([(rng.randrange(80, 120), rng.randrange(256), 90) for _ in range(256 * 256)])
+    flat = PILImage.new("RGB", (256, 256), "white")
+    for sheet in (photo, flat):
+        ext, data = atlas_encode(sheet)
+        png = io.BytesIO()
+        sheet.save(png, format="PNG", optimize=True)
+        assert len(data) <= png.tell()
+        decoded = PILImage.open(io.BytesIO(data)).convert("RGB")
+        assert decoded.tobytes() == sheet.tobytes() and ext in ("webp", "png")
