@@ -499,7 +499,11 @@ TEMPLATES = [
 
 DATABASE_URL = os.environ.get("DATABASE_URL", "")
 if DATABASE_URL:
-    DATABASES = {"default": dj_database_url.parse(DATABASE_URL, conn_max_age=60)}
+    # Persistent connections are checked before reuse: a backend terminated (a failover,
+    # pg_terminate_backend, an idle timeout) costs a reconnect, not a 500.
+    DATABASES = {
+        "default": dj_database_url.parse(DATABASE_URL, conn_max_age=60, conn_health_checks=True)
+    }
 else:
     DATABASES = {
         "default": {
@@ -590,14 +594,16 @@ REST_FRAMEWORK = {
     "DEFAULT_RENDERER_CLASSES": ["rest_framework.renderers.JSONRenderer"]
     + (["rest_framework.renderers.BrowsableAPIRenderer"] if DEBUG else []),
     "DEFAULT_PARSER_CLASSES": [
-        "rest_framework.parsers.JSONParser",
-        "rest_framework.parsers.MultiPartParser",
-        "rest_framework.parsers.FormParser",
+        # DRF's, plus a depth limit and the NUL/lone-surrogate check (core/parsers.py)
+        "crowdplatform.core.parsers.JSONParser",
+        "crowdplatform.core.parsers.MultiPartParser",
+        "crowdplatform.core.parsers.FormParser",
     ],
     "DEFAULT_PAGINATION_CLASS": "crowdplatform.core.api.Pagination",
     "PAGE_SIZE": 50,
     "DEFAULT_THROTTLE_CLASSES": [
-        "rest_framework.throttling.AnonRateThrottle",
+        # both fail open when Redis is down (docs/architecture.md, "Errors")
+        "crowdplatform.accounts.throttles.AnonRateThrottle",
         "crowdplatform.accounts.throttles.CallerRateThrottle",
     ],
     "DEFAULT_THROTTLE_RATES": {

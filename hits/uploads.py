@@ -21,6 +21,9 @@ import io
 import json
 from typing import Any
 
+from crowdplatform.core.parsers import MAX_JSON_DEPTH, json_depth
+from crowdplatform.core.text import find_unsafe_text
+
 from .services import HitItem
 
 MAX_BYTES = 5 * 1024 * 1024
@@ -115,8 +118,14 @@ def parse_upload(*, name: str, data: bytes, all_gold: bool = False) -> list[HitI
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise UploadError("the file is not UTF-8 text") from None
+    if json_depth(text, at_least=MAX_JSON_DEPTH) > MAX_JSON_DEPTH:
+        raise UploadError(f"arrays and objects nested more than {MAX_JSON_DEPTH} levels deep")
     is_json = name.lower().endswith(".json") or text.lstrip().startswith("[")
     items = parse_json(text) if is_json else parse_csv(text)
+    for row, item in enumerate(items, start=1):
+        unsafe = find_unsafe_text({"payload": item.payload, "gold_answer": item.gold_answer})
+        if unsafe is not None:
+            raise UploadError(f"row {row}: {unsafe.field} {unsafe.problem}")
     if not items:
         raise UploadError("the file holds no HITs")
     if len(items) > MAX_ROWS:

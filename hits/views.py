@@ -19,6 +19,9 @@ from django.urls import reverse
 from django.utils import timezone
 from django.views.decorators.http import require_GET, require_http_methods, require_POST
 
+from crowdplatform.core.parsers import MAX_JSON_DEPTH, json_depth
+from crowdplatform.core.text import find_unsafe_text
+
 from .exceptions import HitRefused
 from .forms import QualificationTestForm
 from .kinds import KindValidationError, get_kind
@@ -64,10 +67,16 @@ def parse_answer(raw: str | None) -> Any:
     """The posted ``answer`` field as JSON, or KindValidationError naming ``answer``."""
     if raw is None or not raw.strip():
         raise KindValidationError({"answer": "No answer was sent: finish the task first."})
+    if json_depth(raw, at_least=MAX_JSON_DEPTH) > MAX_JSON_DEPTH:
+        raise KindValidationError({"answer": f"At most {MAX_JSON_DEPTH} levels of nesting."})
     try:
-        return json.loads(raw)
+        answer = json.loads(raw)
     except ValueError:
         raise KindValidationError({"answer": "The answer is not valid JSON."}) from None
+    unsafe = find_unsafe_text(answer, root="answer")
+    if unsafe is not None:
+        raise KindValidationError({"answer": f"{unsafe.field} {unsafe.problem}"})
+    return answer
 
 
 def task_context(

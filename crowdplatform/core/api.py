@@ -1,9 +1,11 @@
 """API plumbing shared by every app: pagination, unknown-field refusal, the one exception
 handler (domain errors from ``crowdplatform.core.errors`` and Django's request errors as
-JSON 4xx, anything else a JSON 500 without a traceback)."""
+JSON 4xx, an unreachable database, cache or broker a 503 with ``Retry-After``, anything
+else a JSON 500 without a traceback)."""
 
 from __future__ import annotations
 
+import heapq
 import logging
 from typing import Any
 
@@ -22,9 +24,26 @@ from rest_framework.pagination import PageNumberPagination
 from rest_framework.response import Response
 from rest_framework.views import exception_handler as drf_exception_handler
 
-from crowdplatform.core.errors import ApplicationError, http_status_of
+from crowdplatform.core.errors import ApplicationError, Unavailable, http_status_of
+from crowdplatform.core.outages import RETRY_AFTER_SECONDS, unavailable_service
+from crowdplatform.core.text import shown_name
 
 logger = logging.getLogger(__name__)
+
+
+def unavailable_error(service: str) -> Unavailable:
+    return Unavailable(
+        f"The service is briefly unavailable (its {service} cannot be reached); try again "
+        f"in {RETRY_AFTER_SECONDS} seconds.",
+        extra={"retry_after": RETRY_AFTER_SECONDS},
+    )
+
+
+def with_retry_after(response):
+    """``response`` with ``Retry-After`` set when it is a 503."""
+    if response.status_code == status.HTTP_503_SERVICE_UNAVAILABLE:
+        response.setdefault("Retry-After", str(RETRY_AFTER_SECONDS))
+    return response
 
 
 class Pagination(PageNumberPagination):
@@ -35,29 +54,58 @@ class Pagination(PageNumberPagination):
     max_page_size = 200
 
 
+#: Unknown fields named in a 400; the rest are counted.
+UNKNOWN_FIELDS_SHOWN = 5
+
+
 class RejectUnknownFields:
     """Serializer mixin: a field the endpoint does not take is a 400 naming it.
 
     Without it a typo (``min_match``, ``hint``) is dropped silently and the request runs
     with the default. Put it first among the bases:
     ``class XSerializer(RejectUnknownFields, serializers.Serializer)``.
+
+    At most :data:`UNKNOWN_FIELDS_SHOWN` unknown names are listed (in sorted order, each
+    cut to a few dozen characters) and the others counted under ``non_field_errors``: a
+    body of a million unknown keys gets a short 400, built in one pass over the keys.
     """
 
     def to_internal_value(self, data):
-        errors: dict = {}
-        if hasattr(data, "keys"):
-            known = list(self.fields)  # type: ignore[attr-defined]
-            message = f"Unknown field; this endpoint takes {', '.join(known)}."
-            errors = {name: [message] for name in sorted(set(data.keys()) - set(known))}
+        errors = _unknown_field_errors(data, self.fields)  # type: ignore[attr-defined]
         try:
             value = super().to_internal_value(data)  # type: ignore[misc]
         except serializers.ValidationError as exc:
             if not errors or not isinstance(exc.detail, dict):
                 raise
-            raise serializers.ValidationError({**exc.detail, **errors}) from exc
+            merged = {**exc.detail, **errors}
+            if "non_field_errors" in exc.detail and "non_field_errors" in errors:
+                merged["non_field_errors"] = [
+                    *exc.detail["non_field_errors"],
+                    *errors["non_field_errors"],
+                ]
+            raise serializers.ValidationError(merged) from exc
         if errors:
             raise serializers.ValidationError(errors)
         return value
+
+
+def _unknown_field_errors(data: Any, fields: Any) -> dict[str, list[str]]:
+    """``{name: [message]}`` for the first few unknown names, plus a count of the rest."""
+    if not hasattr(data, "keys"):
+        return {}
+    known = list(fields)
+    unknown = set(data.keys()).difference(known)
+    if not unknown:
+        return {}
+    message = f"Unknown field; this endpoint takes {', '.join(known)}."
+    shown = heapq.nsmallest(UNKNOWN_FIELDS_SHOWN, (str(name) for name in unknown))
+    errors: dict[str, list[str]] = {shown_name(name): [message] for name in shown}
+    rest = len(unknown) - len(shown)
+    if rest:
+        errors["non_field_errors"] = [
+            f"{len(unknown)} unknown fields; {rest} more not listed. {message}"
+        ]
+    return errors
 
 
 def _django_error_response(exc: Exception) -> JsonResponse | None:
@@ -121,10 +169,16 @@ def _explain(exc: Exception, context: dict[str, Any], response) -> None:
 
 
 def exception_handler(exc: Exception, context: dict[str, Any]):
-    """DRF's handler, then Django's request errors as 4xx, then a JSON 500 (no traceback)
-    for anything else."""
+    """Domain errors by :data:`~crowdplatform.core.errors.HTTP_STATUS`; a database, cache
+    or broker that cannot be reached a 503 with ``Retry-After``; then DRF's handler, then
+    Django's request errors as 4xx, then a JSON 500 (no traceback) for anything else."""
     if isinstance(exc, ApplicationError):
-        return Response(exc.body(), status=http_status_of(exc))
+        return with_retry_after(Response(exc.body(), status=http_status_of(exc)))
+    service = unavailable_service(exc)
+    if service is not None:
+        logger.warning("API request failed: the %s is unavailable (%r)", service, exc)
+        error = unavailable_error(service)
+        return with_retry_after(Response(error.body(), status=http_status_of(error)))
     response = drf_exception_handler(exc, context)
     if response is not None:
         _explain(exc, context, response)

@@ -21,11 +21,11 @@ from drf_spectacular.types import OpenApiTypes
 from drf_spectacular.utils import OpenApiParameter, OpenApiResponse, extend_schema
 from rest_framework import exceptions, mixins, status, viewsets
 from rest_framework.decorators import action
-from rest_framework.parsers import FormParser, JSONParser, MultiPartParser
 from rest_framework.response import Response
 
 from crowdplatform.accounts.permissions import IsRobotClient
 from crowdplatform.accounts.selectors import robot_client_of
+from crowdplatform.core.parsers import FormParser, JSONParser, MultiPartParser
 from crowdplatform.labels import selectors, services
 from crowdplatform.labels.models import AttributeGroup, Label
 from crowdplatform.labels.serializers import (

@@ -29,6 +29,7 @@ from django.utils.html import escape, format_html, format_html_join
 from django.utils.safestring import SafeString, mark_safe
 
 from crowdplatform.core.grid import COLOUR_HEX, COLOURS, MAX_PER_COLOUR, N_CELLS, SIDE
+from crowdplatform.core.text import text_problem
 from hits.kinds import KindValidationError, register
 
 #: Side of the square grid; the tabletop is 41.4 cm, a cell (one block) 4.6 cm.
@@ -99,11 +100,15 @@ def colours_used(cells: Sequence[int]) -> tuple[bool, bool, bool, bool]:
 
 
 def clean_text(value: Any, *, field: str, max_length: int, required: bool, what: str) -> str:
-    """A stripped one-line string of at most ``max_length`` characters."""
+    """A stripped one-line string of at most ``max_length`` characters, with no character
+    the database refuses (NUL, a lone surrogate)."""
     if value is None:
         value = ""
     if not isinstance(value, str):
         raise KindValidationError({field: "must be a string"})
+    problem = text_problem(value)
+    if problem is not None:
+        raise KindValidationError({field: problem})
     text = " ".join(value.split())
     if required and not text:
         raise KindValidationError({field: f"{what} is required"})

@@ -18,6 +18,7 @@ from typing import Any
 
 from django.utils.html import escape, format_html, format_html_join
 
+from crowdplatform.core.text import text_problem
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html, reject_unknown
 
@@ -63,6 +64,8 @@ def clean_payload(payload: Any) -> dict[str, Any]:
             raise KindValidationError(
                 {f"models[{i}].id": f"must be a non-empty string of at most {MAX_ID} characters"}
             )
+        if (problem := text_problem(model_id)) is not None:
+            raise KindValidationError({f"models[{i}].id": problem})
         if model_id in seen:
             raise KindValidationError({f"models[{i}].id": f"duplicate model id {model_id!r}"})
         seen.add(model_id)

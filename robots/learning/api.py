@@ -17,12 +17,15 @@ from drf_spectacular.utils import OpenApiResponse, extend_schema, inline_seriali
 from rest_framework import generics, serializers, status
 from rest_framework.request import Request
 from rest_framework.response import Response
-from rest_framework.throttling import AnonRateThrottle, UserRateThrottle
 from rest_framework.views import APIView
 
 from crowdplatform.accounts.permissions import IsRobotClientOrStaff
 from crowdplatform.accounts.selectors import robot_client_of
-from crowdplatform.accounts.throttles import CallerRateThrottle
+from crowdplatform.accounts.throttles import (
+    AnonRateThrottle,
+    CallerRateThrottle,
+    UserRateThrottle,
+)
 from robots.learning import selectors, services
 from robots.learning.serializers import (
     CandidatesRequestSerializer,
