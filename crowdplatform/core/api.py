@@ -32,6 +32,7 @@ logger = logging.getLogger(__name__)
 
 
 def unavailable_error(service: str) -> Unavailable:
+    """The 503 for a request that failed because ``service`` cannot be reached."""
     return Unavailable(
         f"The service is briefly unavailable (its {service} cannot be reached); try again "
         f"in {RETRY_AFTER_SECONDS} seconds.",
@@ -64,11 +65,13 @@ class RejectUnknownFields:
     Without it a typo (``min_match``, ``hint``) is dropped silently and the request runs
     with the default. Put it first among the bases:
     ``class XSerializer(RejectUnknownFields, serializers.Serializer)``.
-
-    At most :data:`UNKNOWN_FIELDS_SHOWN` unknown names are listed (in sorted order, each
-    cut to a few dozen characters) and the others counted under ``non_field_errors``: a
-    body of a million unknown keys gets a short 400, built in one pass over the keys.
     """
+
+    # (drf-spectacular shows this docstring as the description of serializers without
+    # one of their own: the details are here.) At most UNKNOWN_FIELDS_SHOWN unknown names
+    # are listed, in sorted order and each cut to a few dozen characters, and the others
+    # counted under non_field_errors: a million unknown keys get a short 400, built in one
+    # pass over the keys (no message per key).
 
     def to_internal_value(self, data):
         errors = _unknown_field_errors(data, self.fields)  # type: ignore[attr-defined]
