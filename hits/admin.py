@@ -215,7 +215,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
             reverse("admin:hits_hit_changelist") + f"?campaign__id__exact={obj.pk}",
             obj.hits.count(),
             reverse("admin:hits_assignment_changelist")
-            + f"?hit__campaign__id__exact={obj.pk}&status__exact=submitted",
+            + f"?campaign={obj.pk}&status__exact=submitted",
         )
 
     # -- state actions ----------------------------------------------------------------

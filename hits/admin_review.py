@@ -56,7 +56,7 @@ def rendered_answer(assignment: Assignment) -> str:
 
 class OwnCampaignFilter(admin.SimpleListFilter):
     title = "campaign"
-    parameter_name = "hit__campaign__id__exact"
+    parameter_name = "campaign"
 
     def lookups(self, request, model_admin):
         return [
