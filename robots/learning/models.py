@@ -13,6 +13,16 @@ from django.conf import settings
 from django.db import models
 from django.db.models import Q
 
+#: Columns too large to load with every row (lists, the admin, the API).
+LARGE_FIELDS = ("parameters", "candidate_pool")
+
+
+class GoalModelVersionManager(models.Manager):
+    """Every query leaves the large columns out unless it asks for them by name."""
+
+    def get_queryset(self) -> models.QuerySet:
+        return super().get_queryset().defer(*LARGE_FIELDS)
+
 
 class GoalModelVersion(models.Model):
     class Status(models.TextChoices):
@@ -40,6 +50,15 @@ class GoalModelVersion(models.Model):
     parameters = models.JSONField(
         null=True, blank=True, editable=False, help_text="GoalModel.to_dict() of the fit."
     )
+    candidate_pool = models.BinaryField(
+        null=True,
+        blank=True,
+        editable=False,
+        help_text=(
+            "CandidatePool.to_bytes() of the training demonstrations (what /candidates/ "
+            "searches); empty for versions trained before pools were stored."
+        ),
+    )
     training_size = models.PositiveIntegerField(default=0)
     metrics = models.JSONField(default=dict, blank=True)
     error = models.TextField(blank=True)
@@ -60,6 +79,8 @@ class GoalModelVersion(models.Model):
     )
     created_at = models.DateTimeField(auto_now_add=True)
     trained_at = models.DateTimeField(null=True, blank=True)
+
+    objects = GoalModelVersionManager()
 
     class Meta:
         ordering = ["-version"]

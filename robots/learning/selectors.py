@@ -4,6 +4,11 @@ The serving model is the newest ``ready`` :class:`GoalModelVersion`. Deserialisi
 parameters costs a few milliseconds per thousand demonstrations, so each process keeps the
 last few :class:`GoalModel` objects it built, keyed by the version's id *and* its
 ``trained_at`` (ids are reused after a rollback on SQLite; the pair is not).
+
+The candidate pool stored with a version (:func:`stored_candidate_pool`) is cached the same
+way. Its satisfaction vector (:func:`pool_satisfaction`) is cached per version and
+:func:`ratings_token`, one aggregate over the approved rate answers that changes whenever
+one is approved (or stops being approved): a request re-reads the ratings only then.
 """
 
 from __future__ import annotations
@@ -14,12 +19,14 @@ from collections.abc import Callable, Hashable
 from typing import Any, TypeVar
 
 import numpy as np
+from django.db.models import Count, Max, Sum
 
 from hits import datasets
-from hits.models import Campaign
+from hits.models import Assignment, Campaign
 from robots.imitation.goal_model import GoalModel
+from robots.imitation.pool import CandidatePool
 from robots.imitation.synthetic import make_demonstrations
-from robots.learning.models import GoalModelVersion
+from robots.learning.models import LARGE_FIELDS, GoalModelVersion
 from robots.learning.training import TrainingSet, training_set_from_demonstrations
 
 T = TypeVar("T")
@@ -58,12 +65,16 @@ class _LruCache:
 
 _models = _LruCache(CACHE_SIZE)
 _pools = _LruCache(CACHE_SIZE)
+_stored_pools = _LruCache(CACHE_SIZE)
+_satisfaction = _LruCache(CACHE_SIZE)
 
 
 def clear_caches() -> None:
-    """Forget every cached goal model and synthetic pool of this process."""
+    """Forget every cached goal model, candidate pool and satisfaction vector."""
     _models.clear()
     _pools.clear()
+    _stored_pools.clear()
+    _satisfaction.clear()
 
 
 def _cache_key(version: GoalModelVersion) -> tuple[int, str]:
@@ -72,15 +83,15 @@ def _cache_key(version: GoalModelVersion) -> tuple[int, str]:
 
 # ---------------------------------------------------------------- model versions
 def goal_model_versions():
-    """Every version, newest first, without the (large) parameters column."""
-    return GoalModelVersion.objects.defer("parameters").order_by("-version")
+    """Every version, newest first, without the large columns (parameters, pool)."""
+    return GoalModelVersion.objects.defer(*LARGE_FIELDS).order_by("-version")
 
 
 def serving_version() -> GoalModelVersion | None:
-    """The newest ``ready`` version (parameters not loaded), or None before any training."""
+    """The newest ``ready`` version (large columns not loaded), or None before any training."""
     return (
         GoalModelVersion.objects.filter(status=GoalModelVersion.Status.READY)
-        .defer("parameters")
+        .defer(*LARGE_FIELDS)
         .order_by("-version")
         .first()
     )
@@ -154,8 +165,9 @@ def training_set_of(version: GoalModelVersion) -> TrainingSet:
 
 
 def candidate_pool(version: GoalModelVersion) -> TrainingSet:
-    """Demonstrations the candidates of a version are searched in.
+    """Demonstrations the candidates of a version without a stored pool are searched in.
 
+    Only for versions trained before pools were stored (see :func:`stored_candidate_pool`).
     Approved versions read the approved build answers of their campaigns afresh (newly
     approved answers become candidates at once); synthetic versions regenerate their
     deterministic training set, cached per process.
@@ -179,3 +191,74 @@ def satisfaction_of(keys: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
             values[i] = float(sat.normalised)
             counts[i] = int(sat.count)
     return values, counts
+
+
+# ------------------------------------------------------- the stored candidate pool
+def stored_candidate_pool(version: GoalModelVersion) -> CandidatePool | None:
+    """The candidate pool stored with a version, loaded once per process.
+
+    None for a version trained before pools were stored (the caller falls back to
+    :func:`candidate_pool`); that answer is cached too, a version's pool never changes.
+    """
+
+    def build() -> CandidatePool | None:
+        blob = (
+            GoalModelVersion.objects.filter(pk=version.pk)
+            .values_list("candidate_pool", flat=True)
+            .first()
+        )
+        return None if blob is None else CandidatePool.from_bytes(bytes(blob))
+
+    return _stored_pools.get_or_build(_cache_key(version), build)
+
+
+def ratings_token() -> tuple[Any, ...]:
+    """A cheap fingerprint of the approved rate answers (one aggregate query).
+
+    Their number, the sum and maximum of their ids and the latest review time: approving
+    an answer raises the count and the id sum; an answer that stops being approved lowers
+    them; a re-review moves the review time. Whatever changes the ratings
+    :func:`satisfaction_scores` reads changes the token, short of editing an approved
+    answer in place without reviewing it again.
+    """
+    row = Assignment.objects.filter(
+        status=Assignment.Status.APPROVED, hit__campaign__kind="rate"
+    ).aggregate(n=Count("id"), total=Sum("id"), last=Max("id"), reviewed=Max("reviewed_at"))
+    reviewed = row["reviewed"]
+    return (
+        int(row["n"] or 0),
+        int(row["total"] or 0),
+        int(row["last"] or 0),
+        reviewed.isoformat() if reviewed else "",
+    )
+
+
+def pool_satisfaction(
+    version: GoalModelVersion, pool: CandidatePool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Satisfaction and rating counts aligned to the pool's rows, as :func:`satisfaction_of`.
+
+    Cached per version and :func:`ratings_token`: the ratings are read again only after an
+    approved rate answer came or went. The token is read *before* the ratings, so a rating
+    approved in between is at worst read early, never cached under a newer token.
+
+    Returns
+    -------
+    satisfaction : ndarray of float64, shape (N,)
+        Normalised satisfaction in [0, 1]; :data:`NEUTRAL_SATISFACTION` when unrated.
+    counts : ndarray of int64, shape (N,)
+        Number of ratings (0 when unrated).
+    """
+    token = ratings_token()
+
+    def build() -> tuple[np.ndarray, np.ndarray]:
+        rated = {k: s for k, s in satisfaction_scores().items() if getattr(s, "count", 0) > 0}
+        values = pool.align(
+            {k: float(s.normalised) for k, s in rated.items()}, NEUTRAL_SATISFACTION
+        )
+        counts = pool.align({k: int(s.count) for k, s in rated.items()}, 0).astype(np.int64)
+        values.flags.writeable = False  # shared between requests
+        counts.flags.writeable = False
+        return values, counts
+
+    return _satisfaction.get_or_build((*_cache_key(version), token), build)

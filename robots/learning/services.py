@@ -5,7 +5,8 @@ Training a goal model:
 * :func:`goal_model_training_request` creates a version in status ``training`` and enqueues
   :func:`robots.learning.tasks.goal_model_train_task` for it (the API and the admin use this);
 * :func:`goal_model_version_train` does the work for one version: read the demonstrations,
-  fit, evaluate on a quick 80/20 split, store. It stores with a conditional update
+  fit once, evaluate on a quick 80/20 split (the probe is the fit minus the test rows),
+  build the candidate pool of the same demonstrations, store both. It stores with a conditional update
   (``status == training``), so a redelivered task cannot overwrite a stored version;
 * :func:`goal_model_train` does both synchronously (management command, demo, tests) and
   raises :class:`TrainingDataError` when the demonstrations cannot train a model.
@@ -36,6 +37,7 @@ from robots.learning import selectors
 from robots.learning.models import GoalModelVersion
 from robots.learning.training import (
     TrainingDataError,
+    build_candidate_pool,
     check_training_set,
     filter_class,
     fit_and_evaluate,
@@ -50,6 +52,7 @@ __all__ = [
     "NoServingModel",
     "TrainingDataError",
     "candidates_find",
+    "candidates_find_without_pool",
     "goal_infer",
     "goal_model_train",
     "goal_model_training_request",
@@ -205,6 +208,7 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         check_training_set(data)
         model, metrics = fit_and_evaluate(data)
         parameters = model.to_dict()
+        pool = build_candidate_pool(data).to_bytes()
     except TrainingDataError as exc:
         goal_model_version_fail(version_id=version.pk, error=str(exc))
     except (DatabaseError, SoftTimeLimitExceeded):
@@ -215,12 +219,14 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         raise
     else:
         metrics["source"] = version.source
+        metrics["candidate_pool"] = {"demonstrations": len(data), "bytes": len(pool)}
         with transaction.atomic():
             GoalModelVersion.objects.filter(
                 pk=version.pk, status=GoalModelVersion.Status.TRAINING
             ).update(
                 status=GoalModelVersion.Status.READY,
                 parameters=parameters,
+                candidate_pool=pool,
                 training_size=len(data),
                 metrics=metrics,
                 error="",
@@ -310,22 +316,86 @@ def candidates_find(*, grid: Iterable[int], class_name: str | None = None) -> di
     probable class of ``grid`` when not given), the argmin of each score: ``d``
     (difficulty), ``sd`` (difficulty and crowd satisfaction; unrated = neutral 0.5) and
     ``vd`` (difficulty and visual distance to ``grid``).
+
+    The demonstrations are those the version was trained on, searched in the candidate
+    pool stored with it (loaded once per process), with the ratings aligned to it (read
+    again only when an approved rate answer came or went). A version trained before pools
+    were stored searches its demonstrations as read now
+    (:func:`candidates_find_without_pool`); both give the same answer on the same data.
     """
     version, model = _serving()
+    z, class_name, inferred_probability = _goal_class(model, grid, class_name)
+    pool = selectors.stored_candidate_pool(version)
+    if pool is None:
+        return _candidates_from_demonstrations(version, z, class_name, inferred_probability)
+    rows = pool.rows_of(class_name)
+    if rows.size == 0:
+        raise _no_demonstrations(version, class_name, pool.class_names.tolist())
+    satisfaction, rated = selectors.pool_satisfaction(version, pool)
+    answer = pool.query(z, class_name, satisfaction, satisfaction_range=(0.0, 1.0))
+    candidates = [
+        {
+            "score": c.score,
+            "key": c.key,
+            "grid": c.grid,
+            "class_name": c.class_name,
+            "part_names": dict(zip(COLOURS, c.part_names, strict=True)),
+            "scores": c.scores,
+            "difficulty": c.difficulty,
+            "satisfaction": c.satisfaction,
+            "ratings": int(rated[c.row]),
+            "visual_distance": c.visual_distance,
+        }
+        for c in answer.candidates
+    ]
+    return {
+        "model_version": version.version,
+        "class_name": class_name,
+        "class_inferred": inferred_probability is not None,
+        "class_probability": inferred_probability,
+        "pool_size": int(rows.size),
+        "candidates": candidates,
+    }
+
+
+def candidates_find_without_pool(
+    *, grid: Iterable[int], class_name: str | None = None
+) -> dict[str, Any]:
+    """:func:`candidates_find` over the demonstrations and ratings as read now, every
+    request (the path of versions without a stored pool; kept as the reference)."""
+    version, model = _serving()
+    z, class_name, inferred_probability = _goal_class(model, grid, class_name)
+    return _candidates_from_demonstrations(version, z, class_name, inferred_probability)
+
+
+def _goal_class(
+    model: Any, grid: Iterable[int], class_name: str | None
+) -> tuple[np.ndarray, str, float | None]:
+    """The user's grid (81 int64), the class to imitate and, if inferred, its probability."""
     z = np.asarray(list(grid), dtype=np.int64).reshape(81)
-    inferred_probability = None
-    if not class_name:
-        proba = model.predict_proba(z[None, :])["class"][0]
-        best = int(np.argmax(proba))
-        class_name = str(model.classes_[best])
-        inferred_probability = float(proba[best])
+    if class_name:
+        return z, class_name, None
+    proba = model.predict_proba(z[None, :])["class"][0]
+    best = int(np.argmax(proba))
+    return z, str(model.classes_[best]), float(proba[best])
+
+
+def _no_demonstrations(
+    version: GoalModelVersion, class_name: str, known: Iterable[str]
+) -> NoDemonstrationsOfClass:
+    return NoDemonstrationsOfClass(
+        f"No demonstrations of class {class_name!r} in goal model v{version.version}'s "
+        f"data; known classes: {', '.join(sorted(set(known))) or 'none'}."
+    )
+
+
+def _candidates_from_demonstrations(
+    version: GoalModelVersion, z: np.ndarray, class_name: str, inferred_probability: float | None
+) -> dict[str, Any]:
     pool = selectors.candidate_pool(version)
     rows = filter_class(pool, class_name)
     if rows.size == 0:
-        raise NoDemonstrationsOfClass(
-            f"No demonstrations of class {class_name!r} in goal model v{version.version}'s "
-            f"data; known classes: {', '.join(sorted(set(pool.classes.tolist()))) or 'none'}."
-        )
+        raise _no_demonstrations(version, class_name, pool.classes.tolist())
     grids = pool.grids[rows]
     keys = tuple(pool.keys[i] for i in rows)
     satisfaction, rated = selectors.satisfaction_of(keys)

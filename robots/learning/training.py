@@ -17,6 +17,7 @@ import numpy as np
 
 from crowdplatform.core.grid import COLOURS
 from robots.imitation.goal_model import GoalModel
+from robots.imitation.pool import CandidatePool
 
 #: A goal model needs demonstrations of at least this many classes (otherwise the class
 #: posterior is trivially 1 and nothing is learned about telling classes apart).
@@ -89,8 +90,21 @@ def _accuracies(model: GoalModel, data: TrainingSet, rows: np.ndarray) -> dict[s
     }
 
 
+def held_out_split(n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(test, train)`` rows of the seeded held-out split, or None below the minimum."""
+    if n < MIN_FOR_HELD_OUT:
+        return None
+    order = np.random.default_rng(SPLIT_SEED).permutation(n)
+    n_test = max(1, round(TEST_FRACTION * n))
+    return order[:n_test], order[n_test:]
+
+
 def fit_and_evaluate(data: TrainingSet, *, alpha: float = ALPHA) -> tuple[GoalModel, dict]:
-    """Fit on everything; measure accuracy on a seeded 80/20 split first.
+    """Fit on everything once; measure accuracy on a seeded 80/20 split.
+
+    The held-out probe is ``model.without(test rows)``: the goal model's counts are
+    additive, so it has exactly the tables a separate fit on the 80 % would have (same
+    metrics), for one pass over the test rows instead of a second fit.
 
     Returns
     -------
@@ -100,29 +114,26 @@ def fit_and_evaluate(data: TrainingSet, *, alpha: float = ALPHA) -> tuple[GoalMo
         ``n_demonstrations``, ``class_counts``, ``kept_features`` (per colour),
         ``fit_seconds`` and ``held_out``: ``None`` below :data:`MIN_FOR_HELD_OUT`
         demonstrations, else ``{"train", "test", "seed", "class", "parts": {colour},
-        "all_four", "missing": {colour}}`` for a model fitted on the 80 % and scored on
-        the 20 % (``missing``: the colour's part predicted with its blocks hidden, over
-        the test demonstrations that use that colour; ``None`` if none does).
+        "all_four", "missing": {colour}}`` for the model of the 80 % scored on the 20 %
+        (``missing``: the colour's part predicted with its blocks hidden, over the test
+        demonstrations that use that colour; ``None`` if none does).
     """
     check_training_set(data)
     n = len(data)
+    started = time.perf_counter()
+    model = GoalModel(alpha=alpha).fit(data.grids, data.classes, data.parts)
+    fit_seconds = time.perf_counter() - started
     held_out: dict[str, Any] | None = None
-    if n >= MIN_FOR_HELD_OUT:
-        order = np.random.default_rng(SPLIT_SEED).permutation(n)
-        n_test = max(1, round(TEST_FRACTION * n))
-        test, train = order[:n_test], order[n_test:]
-        probe = GoalModel(alpha=alpha).fit(
-            data.grids[train], data.classes[train], data.parts[train]
-        )
+    split = held_out_split(n)
+    if split is not None:
+        test, train = split
+        probe = model.without(data.grids[test], data.classes[test], data.parts[test])
         held_out = {
             "train": int(train.size),
             "test": int(test.size),
             "seed": SPLIT_SEED,
             **_accuracies(probe, data, test),
         }
-    started = time.perf_counter()
-    model = GoalModel(alpha=alpha).fit(data.grids, data.classes, data.parts)
-    fit_seconds = time.perf_counter() - started
     metrics: dict[str, Any] = {
         "n_demonstrations": n,
         "class_counts": dict(sorted(Counter(data.classes.tolist()).items())),
@@ -138,6 +149,11 @@ def fit_and_evaluate(data: TrainingSet, *, alpha: float = ALPHA) -> tuple[GoalMo
             f"fewer than {MIN_FOR_HELD_OUT} demonstrations: no held-out accuracy measured"
         )
     return model, metrics
+
+
+def build_candidate_pool(data: TrainingSet) -> CandidatePool:
+    """The candidate pool of a version: the same demonstrations it was fitted on."""
+    return CandidatePool.build(data.keys, data.grids, data.classes, data.parts)
 
 
 def filter_class(data: TrainingSet, class_name: str) -> np.ndarray:
