@@ -19,10 +19,10 @@ from collections.abc import Callable, Hashable
 from typing import Any, TypeVar
 
 import numpy as np
-from django.db.models import Count, Max, Sum
+from django.db.models import Count, Max, Q, Sum
 
 from hits import datasets
-from hits.models import Assignment, Campaign
+from hits.models import HIT, Assignment, Campaign
 from robots.imitation.goal_model import GoalModel
 from robots.imitation.pool import CandidatePool
 from robots.imitation.synthetic import make_demonstrations
@@ -149,7 +149,7 @@ def synthetic_training_set(*, n_per_class: int, random_state: int) -> TrainingSe
     """Synthetic demonstrations (robots.imitation.synthetic), keyed ``synthetic:<row>``."""
     grids, classes, parts = make_demonstrations(n_per_class, random_state=random_state)
     keys = tuple(f"synthetic:{i}" for i in range(grids.shape[0]))
-    return TrainingSet(keys=keys, grids=grids, classes=classes, parts=parts)
+    return TrainingSet(keys=keys, grids=grids.astype(np.uint8), classes=classes, parts=parts)
 
 
 def training_set_of(version: GoalModelVersion) -> TrainingSet:
@@ -220,10 +220,20 @@ def ratings_token() -> tuple[Any, ...]:
     them; a re-review moves the review time. Whatever changes the ratings
     :func:`satisfaction_scores` reads changes the token, short of editing an approved
     answer in place without reviewing it again.
+
+    The rows are reached through the rate campaigns' HITs (indexed foreign keys) and the
+    status is a condition of the aggregates, not of the ``WHERE``: so the query reads the
+    rate answers only, not every approved answer (100 k build answers cost SQLite 50 ms
+    through the status index, the rate answers' own rows a few).
     """
-    row = Assignment.objects.filter(
-        status=Assignment.Status.APPROVED, hit__campaign__kind="rate"
-    ).aggregate(n=Count("id"), total=Sum("id"), last=Max("id"), reviewed=Max("reviewed_at"))
+    approved = Q(status=Assignment.Status.APPROVED)
+    rate_hits = HIT.objects.filter(campaign__kind="rate").values("id")
+    row = Assignment.objects.filter(hit_id__in=rate_hits).aggregate(
+        n=Count("id", filter=approved),
+        total=Sum("id", filter=approved),
+        last=Max("id", filter=approved),
+        reviewed=Max("reviewed_at", filter=approved),
+    )
     reviewed = row["reviewed"]
     return (
         int(row["n"] or 0),

@@ -208,7 +208,7 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         check_training_set(data)
         model, metrics = fit_and_evaluate(data)
         parameters = model.to_dict()
-        pool = build_candidate_pool(data).to_bytes()
+        pool: bytes | None = build_candidate_pool(data).to_bytes()
     except TrainingDataError as exc:
         goal_model_version_fail(version_id=version.pk, error=str(exc))
     except (DatabaseError, SoftTimeLimitExceeded):
@@ -219,7 +219,8 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         raise
     else:
         metrics["source"] = version.source
-        metrics["candidate_pool"] = {"demonstrations": len(data), "bytes": len(pool)}
+        if pool is not None:
+            metrics["candidate_pool"] = {"demonstrations": len(data), "bytes": len(pool)}
         with transaction.atomic():
             GoalModelVersion.objects.filter(
                 pk=version.pk, status=GoalModelVersion.Status.TRAINING

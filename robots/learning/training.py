@@ -11,6 +11,7 @@ import time
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -40,7 +41,7 @@ class TrainingSet:
     """Labelled demonstrations as arrays, plus the key of each row (for candidates)."""
 
     keys: tuple[str, ...]
-    grids: np.ndarray  # (N, 81) int64
+    grids: np.ndarray  # (N, 81) uint8 from the platform (any integer dtype works)
     classes: np.ndarray  # (N,) str
     parts: np.ndarray  # (N, 4) str
 
@@ -50,13 +51,20 @@ class TrainingSet:
 
 def training_set_from_demonstrations(demos: Iterable[Any]) -> TrainingSet:
     """Arrays from ``hits.datasets.Demonstration``-like objects (key, grid, class_name,
-    part_names)."""
+    part_names); the grids as ``uint8`` (a tenth of int64 at 100 k demonstrations)."""
     demos = list(demos)
     if not demos:
-        return TrainingSet((), np.zeros((0, 81), np.int64), np.zeros(0, str), np.zeros((0, 4), str))
+        return TrainingSet((), np.zeros((0, 81), np.uint8), np.zeros(0, str), np.zeros((0, 4), str))
+    if any(len(d.grid) != 81 for d in demos):
+        raise ValueError("every demonstration needs 81 cell codes")
+    cells = chain.from_iterable(d.grid for d in demos)
+    try:  # uint8 straight from the tuples: no (N, 81) int64 copy on the way
+        grids = np.fromiter(cells, dtype=np.uint8, count=81 * len(demos))
+    except (OverflowError, ValueError) as exc:
+        raise ValueError(f"cell codes must lie in 0..4: {exc}") from exc
     return TrainingSet(
         keys=tuple(str(d.key) for d in demos),
-        grids=np.asarray([tuple(d.grid) for d in demos], dtype=np.int64).reshape(len(demos), 81),
+        grids=grids.reshape(len(demos), 81),
         classes=np.asarray([str(d.class_name) for d in demos], dtype=str),
         parts=np.asarray([[str(p or "") for p in d.part_names] for d in demos], dtype=str).reshape(
             len(demos), 4

@@ -301,3 +301,17 @@ def test_candidates_come_from_the_serving_versions_training_data(world, robot_ap
     pool = selectors.stored_candidate_pool(selectors.serving_version())
     assert f"assignment:{extra.pk}" in pool.keys
     assert after == services.candidates_find_without_pool(**body)
+
+
+@pytest.mark.parametrize("bad", [(0,) * 80, (0,) * 80 + (300,), (0,) * 80 + (-1,)])
+def test_demonstrations_with_bad_grids_are_refused_not_wrapped(bad):
+    good = synthetic_demos(2)
+    broken = [
+        *good[:3],
+        type(good[0])(key="x:1", grid=bad, class_name="tree", part_names=good[0].part_names),
+    ]
+    with pytest.raises(ValueError, match="cell codes"):
+        training.training_set_from_demonstrations(broken)
+    data = training.training_set_from_demonstrations(good)
+    assert data.grids.dtype == np.uint8
+    assert data.grids.tolist() == [list(d.grid) for d in good]
