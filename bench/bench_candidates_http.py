@@ -174,6 +174,9 @@ def store_answers(n: int, n_ratings: int, seed: int = 0) -> tuple[Any, list[str]
         )
         for sql in connection.ops.sequence_reset_sql(no_style(), [HIT, Assignment]):
             cursor.execute(sql)
+    if connection.vendor == "postgresql":  # the statistics autovacuum would gather
+        with connection.cursor() as cursor:
+            cursor.execute("ANALYZE")
     return grids, [f"assignment:{i + 1}" for i in range(n)]
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from django.db.models import Count, Max, Q, Sum
 
 from hits import datasets
-from hits.models import HIT, Assignment, Campaign
+from hits.models import Assignment, Campaign
 from robots.imitation.goal_model import GoalModel
 from robots.imitation.pool import CandidatePool
 from robots.imitation.synthetic import make_demonstrations
@@ -221,14 +221,18 @@ def ratings_token() -> tuple[Any, ...]:
     :func:`satisfaction_scores` reads changes the token, short of editing an approved
     answer in place without reviewing it again.
 
-    The rows are reached through the rate campaigns' HITs (indexed foreign keys) and the
-    status is a condition of the aggregates, not of the ``WHERE``: so the query reads the
-    rate answers only, not every approved answer (100 k build answers cost SQLite 50 ms
-    through the status index, the rate answers' own rows a few).
+    Two small queries: the rate campaigns' ids, then the aggregate over the answers of
+    their HITs, with the status a condition of the aggregates rather than of the
+    ``WHERE``. So only the rate answers are read, through the indexed foreign keys, not
+    every approved answer: with the campaigns as a subquery, or the status in the
+    ``WHERE``, SQLite walks the status index and PostgreSQL scans the whole table (both
+    40-50 ms at 100 k build answers instead of a few).
     """
+    rate_campaigns = list(Campaign.objects.filter(kind="rate").values_list("id", flat=True))
+    if not rate_campaigns:
+        return (0, 0, 0, "")
     approved = Q(status=Assignment.Status.APPROVED)
-    rate_hits = HIT.objects.filter(campaign__kind="rate").values("id")
-    row = Assignment.objects.filter(hit_id__in=rate_hits).aggregate(
+    row = Assignment.objects.filter(hit__campaign_id__in=rate_campaigns).aggregate(
         n=Count("id", filter=approved),
         total=Sum("id", filter=approved),
         last=Max("id", filter=approved),

@@ -272,15 +272,16 @@ def test_a_request_costs_the_same_few_queries_whatever_the_pool_size(
 ):
     grid = list(world["demos"][0].grid)
     robot_api.post(CANDIDATES, {"grid": grid}, format="json")  # loads pool and ratings
-    # token authentication, the serving version and the ratings token
-    with django_assert_max_num_queries(3):
+    # token authentication, the serving version and the ratings token (rate campaigns,
+    # then one aggregate over their answers)
+    with django_assert_max_num_queries(4):
         assert robot_api.post(CANDIDATES, {"grid": grid}, format="json").status_code == 200
     campaign = world["campaign"]
     for d in synthetic_demos(3, random_state=9):
         build_answer(campaign, grid=d.grid, class_name=d.class_name, part_names=d.part_names)
     services.goal_model_train()
     robot_api.post(CANDIDATES, {"grid": grid}, format="json")
-    with django_assert_max_num_queries(3):
+    with django_assert_max_num_queries(4):
         body = robot_api.post(CANDIDATES, {"grid": grid}, format="json").json()
     assert body["model_version"] == world["version"].version + 1
 
