@@ -189,6 +189,22 @@ def canonical_grids(grids: Any) -> tuple[Uint8Array, Uint8Array]:
         Height and width of the bounding box (0, 0 for an empty grid).
     """
     g = grids_uint8(grids)
+    if g.shape[0] > _CANONICAL_CHUNK:  # bounded temporaries (int64 indices per cell)
+        parts = [
+            _canonical_chunk(g[i : i + _CANONICAL_CHUNK])
+            for i in range(0, g.shape[0], _CANONICAL_CHUNK)
+        ]
+        return (
+            np.concatenate([c for c, _ in parts]),
+            np.concatenate([e for _, e in parts]),
+        )
+    return _canonical_chunk(g)
+
+
+_CANONICAL_CHUNK = 8192
+
+
+def _canonical_chunk(g: Uint8Array) -> tuple[Uint8Array, Uint8Array]:
     n = g.shape[0]
     filled: NDArray[np.bool_] = g.reshape(n, SIDE, SIDE) > 0
     rows_any: NDArray[np.bool_] = np.any(filled, axis=2)

@@ -134,3 +134,17 @@ def test_canonical_grids_are_translation_invariant():
     assert canonical[0].reshape(9, 9)[:3, :4].tolist() == g[0, 2:5, 3:7].tolist()
     empty_c, empty_e = canonical_grids(np.zeros(81, int))
     assert not empty_c.any() and empty_e.tolist() == [[0, 0]]
+
+
+def test_canonical_grids_in_chunks_equal_one_pass(monkeypatch):
+    """Large pools are canonicalised in chunks (bounded memory); the result is the same."""
+    import numpy as np
+
+    from robots.imitation import pool as pool_module
+
+    rng = np.random.default_rng(5)
+    grids = (rng.random((300, 81)) < 0.25) * rng.integers(1, 5, (300, 81))
+    whole = pool_module.canonical_grids(grids)
+    monkeypatch.setattr(pool_module, "_CANONICAL_CHUNK", 64)
+    chunked = pool_module.canonical_grids(grids)
+    assert all(np.array_equal(a, b) for a, b in zip(whole, chunked, strict=True))
