@@ -25,13 +25,6 @@ pytestmark = pytest.mark.django_db
 CANDIDATES = "/api/v1/imitation/candidates/"
 
 
-@pytest.fixture(autouse=True)
-def _fresh_caches():
-    selectors.clear_caches()
-    yield
-    selectors.clear_caches()
-
-
 def rate_campaign():
     from hits.models import Campaign
 

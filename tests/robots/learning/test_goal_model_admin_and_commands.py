@@ -18,13 +18,6 @@ pytestmark = pytest.mark.django_db
 CHANGELIST = "/admin/learning/goalmodelversion/"
 
 
-@pytest.fixture(autouse=True)
-def _fresh_caches():
-    selectors.clear_caches()
-    yield
-    selectors.clear_caches()
-
-
 @pytest.fixture
 def demos(monkeypatch):
     current = synthetic_demos(12)

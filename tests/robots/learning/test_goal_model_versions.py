@@ -16,13 +16,6 @@ from tests.robots.factories import FakeDemonstration, synthetic_demos
 pytestmark = pytest.mark.django_db
 
 
-@pytest.fixture(autouse=True)
-def _fresh_caches():
-    selectors.clear_caches()
-    yield
-    selectors.clear_caches()
-
-
 @pytest.fixture
 def demos(monkeypatch):
     """The approved demonstrations the platform sees; tests replace the list's content."""

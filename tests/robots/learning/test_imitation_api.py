@@ -29,13 +29,6 @@ TREE = grid_from_rows(
 )
 
 
-@pytest.fixture(autouse=True)
-def _fresh_caches():
-    selectors.clear_caches()
-    yield
-    selectors.clear_caches()
-
-
 @pytest.fixture
 def demos(monkeypatch):
     current = synthetic_demos(12)
