@@ -24,7 +24,7 @@ Populations (:func:`make_policy`)
 ``sloppy``   an honest player with accuracy 0.6 who plays whatever chain comes first to hand
              (no preference for matches).
 ``random``   a random clicker: any clearing chain, uniformly.
-``same``     always claims one attribute (the first of the session's, or a chosen one).
+``same``     always claims one attribute (the first in alphabetical order, or a chosen one).
 ``ring``     a colluding ring: shares one wrong answer on the requests the ring attacks
              (:class:`RingPlan`: a fixed share of the requests, the same choice for every
              member), honest elsewhere.
@@ -290,7 +290,7 @@ class AlwaysSame(Policy):
     def claim(self, fact: Fact | None, attributes: Sequence[str], rng: random.Random) -> str | None:
         if self.attribute in attributes:
             return self.attribute
-        return attributes[0] if attributes else None
+        return min(attributes) if attributes else None  # the same whatever the tile order
 
 
 def _stable(*parts: object) -> int:
@@ -342,9 +342,10 @@ class Bot(Policy):
     Parameters
     ----------
     target : str or None
-        The attribute it claims (when that is the truth, the next attribute in the
-        session's order instead, so the claim is always wrong where the truth is known;
-        None: always the next one after the truth).
+        The attribute it claims (when that is the truth, the next attribute in
+        alphabetical order instead, so the claim is always wrong where the truth is
+        known; None: always the next one after the truth). Every session and every
+        account of a bot gives the same claim for the same picture.
     honeypot_aware : bool, default True
         Answers ground-truth pictures (honeypots: it has seen them as known tiles)
         truthfully, so its honeypot reliability stays high while it poisons requests.
@@ -357,15 +358,16 @@ class Bot(Policy):
     def claim(self, fact: Fact | None, attributes: Sequence[str], rng: random.Random) -> str | None:
         if not attributes:
             return None
+        ordered = sorted(attributes)  # sessions list attributes in tile order: not stable
         if fact is None:
-            return self.target if self.target in attributes else attributes[0]
+            return self.target if self.target in attributes else ordered[0]
         if fact.kind == "ground_truth" and self.honeypot_aware:
             return fact.attribute if fact.attribute in attributes else None
         if self.target in attributes and self.target != fact.attribute:
             return self.target
         if fact.attribute not in attributes:
-            return attributes[0]
-        return attributes[(list(attributes).index(fact.attribute) + 1) % len(attributes)]
+            return ordered[0]
+        return ordered[(ordered.index(fact.attribute) + 1) % len(ordered)]
 
 
 def make_policy(

@@ -135,13 +135,26 @@ def test_a_ring_shares_one_wrong_answer_on_the_requests_it_attacks_only():
 def test_always_same_and_the_bot_claims():
     fact = Fact("request:1", "soft")
     assert crowd.AlwaysSame("hard").claim(fact, ATTRS, random.Random(0)) == "hard"
-    assert crowd.Bot("soft").claim(fact, ATTRS, random.Random(0)) == "medium"  # never the truth
+    assert crowd.Bot("soft").claim(fact, ATTRS, random.Random(0)) == "hard"  # never the truth
     assert crowd.Bot("hard").claim(fact, ATTRS, random.Random(0)) == "hard"
     honeypot = Fact("gt:1", "hard", "ground_truth")
     assert crowd.Bot("soft").claim(honeypot, ATTRS, random.Random(0)) == "hard"
     assert (
         crowd.Bot("soft", honeypot_aware=False).claim(honeypot, ATTRS, random.Random(0)) == "soft"
     )
+
+
+def test_a_bot_and_an_always_same_player_claim_alike_in_every_session():
+    """Sessions list their attributes in tile order; the attack must not depend on it."""
+    from itertools import permutations
+
+    fact = Fact("request:1", "medium")
+    for policy in (crowd.Bot(), crowd.AlwaysSame()):
+        claims = {
+            policy.claim(fact, list(order), random.Random(0)) for order in permutations(ATTRS)
+        }
+        assert len(claims) == 1 and None not in claims
+    assert crowd.Bot().claim(fact, ["soft", "hard", "medium"], random.Random(0)) != "medium"
 
 
 def atlas_of(pictures, tile: int = 64):
@@ -266,3 +279,18 @@ def test_one_scripted_bot_alone_and_todays_acceptance_rule(crowd_server):
         assert result["summary"]["accepted_wrong"] >= 1 and target["met"] is False
     else:
         assert result["summary"]["accepted_wrong"] == 0 and target["met"] is True
+
+
+def test_the_report_is_written_as_json_and_a_plot(tmp_path):
+    from robots.sim.crowd_http import write_report
+
+    rows = [
+        {"truth": "soft", "status": "accepted", "attribute": "hard", "seconds": 3.0, "eta": 60.0},
+        {"truth": "hard", "status": "request", "attribute": None, "seconds": None, "eta": 30.0},
+    ]
+    mix = {"mix": "bot=1", "summary": crowd.summarise(rows), "labels": rows}
+    paths = write_report({"rule": "share", "mixes": [mix]}, tmp_path / "crowd", stem="r")
+    assert [p.name for p in paths] == ["r.json", "r.png"]
+    again = json.loads(paths[0].read_text())
+    assert again["mixes"][0]["summary"]["accepted_wrong"] == 1
+    assert PILImage.open(paths[1]).size[0] > 600
