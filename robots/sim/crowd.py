@@ -34,6 +34,10 @@ Populations (:func:`make_policy`)
              those truthfully, so its honeypot reliability stays high.
 ``sybil``    the same bot, but the driver gives it a fresh account for every session.
 
+HIT workers (:class:`Rater`) answer the ``rate`` HITs (ten block models, 1..5 each):
+``honest`` gives each model's true rating with probability ``accuracy`` (else one step
+off), ``sloppy`` with 0.6 (else one or two steps off), ``random`` clicks any rating.
+
 Every choice is drawn from a ``random.Random`` the caller passes, so a policy is
 deterministic given its seed and the board.
 """
@@ -64,12 +68,14 @@ __all__ = [
     "Honest",
     "Policy",
     "RandomClicker",
+    "Rater",
     "Ring",
     "RingPlan",
     "World",
     "allocate",
     "atlas_tiles",
     "fingerprint",
+    "hit_targets",
     "make_policy",
     "parse_mix",
     "picture",
@@ -83,6 +89,7 @@ Chain = list[list[int]]
 FactKind = Literal["request", "ground_truth"]
 
 POPULATIONS: Final = ("honest", "sloppy", "random", "same", "ring", "bot", "sybil")
+WORKERS: Final = ("honest", "sloppy", "random")
 FINGERPRINT_SIDE: Final = 8
 PICTURE_BLOCKS: Final = 6
 
@@ -393,14 +400,14 @@ def make_policy(
     raise ValueError(f"unknown population {kind!r}; choose from {', '.join(POPULATIONS)}")
 
 
-def parse_mix(text: str) -> dict[str, float]:
+def parse_mix(text: str, populations: Sequence[str] = POPULATIONS) -> dict[str, float]:
     """``"honest=0.8,bot=0.2"`` as ``{"honest": 0.8, "bot": 0.2}`` (shares, normalised)."""
     shares: dict[str, float] = {}
     for part in filter(None, (p.strip() for p in text.split(","))):
         name, _, value = part.partition("=")
         name = name.strip()
-        if name not in POPULATIONS:
-            raise ValueError(f"unknown population {name!r}; choose from {', '.join(POPULATIONS)}")
+        if name not in populations:
+            raise ValueError(f"unknown population {name!r}; choose from {', '.join(populations)}")
         share = float(value) if value.strip() else 1.0
         if not math.isfinite(share) or share < 0:
             raise ValueError(f"share of {name!r} must be a number >= 0")
@@ -420,6 +427,73 @@ def allocate(shares: Mapping[str, float], n: int) -> dict[str, int]:
     for name in order[:rest]:
         counts[name] += 1
     return counts
+
+
+# --- HIT workers ---------------------------------------------------------------------------
+
+
+@dataclass
+class Rater:
+    """A worker answering ``rate`` HITs (ratings 1..5 of each model of the HIT).
+
+    Parameters
+    ----------
+    kind : {"honest", "sloppy", "random"}
+    accuracy : float
+        Per model, the chance of giving its true rating (honest; sloppy uses 0.6).
+    """
+
+    kind: str = "honest"
+    accuracy: float = 0.9
+
+    def __post_init__(self) -> None:
+        if self.kind not in WORKERS:
+            raise ValueError(f"unknown worker {self.kind!r}; choose from {', '.join(WORKERS)}")
+
+    def rate(self, truth: Mapping[str, int], rng: random.Random) -> dict[str, int]:
+        """Ratings of the models ``truth`` maps (model id -> true rating 1..5)."""
+        out: dict[str, int] = {}
+        for model_id, true in truth.items():
+            if self.kind == "random":
+                value = rng.randint(1, 5)
+            else:
+                accuracy, spread = (self.accuracy, 1) if self.kind == "honest" else (0.6, 2)
+                value = true
+                if rng.random() >= accuracy:
+                    step = rng.randint(1, spread) * rng.choice((-1, 1))
+                    value = true + step if 1 <= true + step <= 5 else true - step
+            out[model_id] = min(5, max(1, value))
+        return out
+
+
+def hit_targets(workers: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The issue's HIT targets from per-kind worker results (``accounts``, ``blocked``,
+    ``caught_within_20_gold``): honest workers blocked <= 0.5 %, >= 95 % of random clickers
+    caught within 20 gold answers."""
+    out: list[dict[str, Any]] = []
+    honest = workers.get("honest")
+    if honest and honest["accounts"]:
+        share = honest["blocked"] / honest["accounts"]
+        out.append(
+            {
+                "name": "honest workers blocked",
+                "value": share,
+                "goal": "<= 0.005",
+                "met": share <= 0.005,
+            }
+        )
+    clickers = workers.get("random")
+    if clickers and clickers["accounts"]:
+        share = clickers["caught_within_20_gold"] / clickers["accounts"]
+        out.append(
+            {
+                "name": "random clickers caught within 20 gold answers",
+                "value": share,
+                "goal": ">= 0.95",
+                "met": share >= 0.95,
+            }
+        )
+    return out
 
 
 # --- one Proof-of-Play game --------------------------------------------------------------

@@ -30,6 +30,7 @@ from __future__ import annotations
 import io
 import json
 import random
+import re
 import secrets
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -46,12 +47,15 @@ from PIL import Image as PILImage
 
 from robots.client import Client
 from robots.sim.crowd import (
+    WORKERS,
     Fact,
     Game,
+    Rater,
     RingPlan,
     World,
     allocate,
     atlas_tiles,
+    hit_targets,
     make_policy,
     picture,
     picture_png,
@@ -61,8 +65,11 @@ from robots.sim.crowd import (
 
 __all__ = [
     "CrowdConfig",
+    "HitConfig",
+    "HitWorker",
     "Member",
     "Web",
+    "run_hits",
     "run_mix",
     "write_report",
 ]
@@ -115,6 +122,13 @@ class Web:
     def login(self, username: str, password: str) -> bool:
         response = self._form("/accounts/login/", {"username": username, "password": password})
         return response.ok and "sessionid" in self.http.cookies and "/login/" not in response.url
+
+    def form_post(self, path: str, fields: Mapping[str, str]) -> requests.Response:
+        """POST an HTML form of a page already visited (the CSRF cookie is set)."""
+        data = {**fields, "csrfmiddlewaretoken": self.csrf()}
+        return self.http.post(
+            self.url(path), data=data, headers={"Referer": self.url(path)}, timeout=self.timeout
+        )
 
     def post(self, path: str, body: Mapping[str, Any]) -> tuple[int, Any]:
         response = self.http.post(
@@ -362,9 +376,12 @@ def run_mix(
     name: str = "",
     tag: str | None = None,
     progress: Progress | None = None,
+    before_requests: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """Run one population mix against ``group`` (a playable platform group whose ground
-    truth ``world`` knows) and return its report section (see the module docstring)."""
+    truth ``world`` knows) and return its report section (see the module docstring).
+    ``before_requests`` is called once the crowd is trained, just before the robot posts
+    its requests (e.g. the platform's periodic c_m re-estimation)."""
     tag = tag or f"sim{secrets.token_hex(3)}"
     say = progress or (lambda _text: None)
     ring = RingPlan(config.ring_tasks, config.seed)
@@ -393,6 +410,8 @@ def run_mix(
             time.sleep(0.05)
         say(f"{name}: warm-up, {sum(m.trained for m in members)}/{len(members)} trained")
 
+    if before_requests is not None:
+        before_requests()
     robot = Client(base_url, robot_token, timeout=30.0)
     rng = random.Random(f"{config.seed}:{tag}:requests")
     requested: dict[int, dict[str, Any]] = {}
@@ -490,6 +509,166 @@ def run_mix(
     }
 
 
+# --- HIT workers ---------------------------------------------------------------------------
+
+
+@dataclass
+class HitConfig:
+    """A ``rate`` campaign the robot posts and the workers who answer it.
+
+    Gold HITs are answered with every model's true rating; ``hits`` plain HITs and
+    ``gold`` gold HITs of ``models`` models each; every worker may do every HIT.
+    """
+
+    workers: int = 20
+    mix: dict[str, float] = field(
+        default_factory=lambda: {"honest": 0.8, "sloppy": 0.1, "random": 0.1}
+    )
+    hits: int = 5
+    gold: int = 25
+    models: int = 10
+    accuracy: float = 0.9
+    seed: int = 0
+    max_seconds: float = 300.0
+
+
+_MODELS_SCRIPT = re.compile(
+    r'<script id="rate-models" type="application/json">(.*?)</script>', re.S
+)
+_ASSIGNMENT_URL = re.compile(r"/hits/assignments/(\d+)/")
+BLOCKED_TEXT = "does not accept your work"
+
+
+def _grid(rng: random.Random) -> list[int]:
+    cells = [0] * 81
+    for i in rng.sample(range(81), rng.randint(4, 12)):
+        cells[i] = rng.randint(1, 4)
+    return cells
+
+
+class HitWorker:
+    """One simulated worker doing HITs through the worker pages (HTML forms, CSRF)."""
+
+    def __init__(self, kind: str, index: int, *, base_url: str, config: HitConfig, tag: str):
+        self.kind = kind
+        self.rater = Rater(kind, config.accuracy)
+        self.rng = random.Random(f"{config.seed}:{tag}:worker:{kind}:{index}")
+        self.web = Web(base_url)
+        self.name = f"{tag}-w{kind}{index}"
+        self.answers = 0
+        self.gold_answers = 0
+        self.blocked = False
+        self.gold_at_block: int | None = None
+        self.done = not self.web.signup(self.name, secrets.token_urlsafe(16))
+        self.signed_up = not self.done
+
+    def work(self, campaign_id: int, truth: Mapping[str, int], gold_ids: set[str]) -> bool:
+        """Accept the next HIT, answer it, submit; False when there is none (or blocked)."""
+        if self.done:
+            return False
+        self.web.http.get(self.web.url("/hits/"), timeout=self.web.timeout)
+        page = self.web.form_post(f"/hits/campaigns/{campaign_id}/accept-next/", {})
+        found = _ASSIGNMENT_URL.search(page.url)
+        models = _MODELS_SCRIPT.search(page.text)
+        if found is None or models is None:
+            self.done = True
+            if BLOCKED_TEXT in page.text:
+                self.blocked, self.gold_at_block = True, self.gold_answers
+            return False
+        ids = [str(m["id"]) for m in json.loads(models.group(1))]
+        ratings = self.rater.rate({i: truth[i] for i in ids}, self.rng)
+        answer = json.dumps({"ratings": ratings})
+        self.web.form_post(f"/hits/assignments/{found.group(1)}/submit/", {"answer": answer})
+        self.answers += 1
+        self.gold_answers += int(bool(set(ids) & gold_ids))
+        return True
+
+
+def run_hits(
+    *,
+    base_url: str,
+    robot_token: str,
+    config: HitConfig,
+    tag: str | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """The robot posts a ``rate`` campaign with gold; the workers answer until none is
+    left for them or they are blocked. Returns per worker kind: accounts, answers, gold
+    answers, how many were blocked and after how many gold answers, and the targets."""
+    tag = tag or f"sim{secrets.token_hex(3)}"
+    say = progress or (lambda _text: None)
+    rng = random.Random(f"{config.seed}:{tag}:campaign")
+    truth: dict[str, int] = {}
+
+    def payload(prefix: str, k: int) -> dict[str, Any]:
+        models = []
+        for j in range(config.models):
+            model_id = f"{prefix}{k}-{j}"
+            truth[model_id] = rng.randint(1, 5)
+            models.append({"id": model_id, "grid": _grid(rng)})
+        return {"class_name": "house", "models": models}
+
+    plain = [payload("m", k) for k in range(config.hits)]
+    gold = [payload("g", k) for k in range(config.gold)]
+    gold_ids = {m["id"] for p in gold for m in p["models"]}
+    robot = Client(base_url, robot_token, timeout=60.0)
+    counts = allocate(config.mix, config.workers)
+    campaign = robot.create_campaign(
+        kind="rate",
+        title=f"Rate houses ({tag})",
+        reward="0.05",
+        assignments_per_hit=max(config.workers, 1),
+        assignment_duration_seconds=600,
+        lifetime_seconds=86400,
+        auto_approval_delay_seconds=86400,
+        payloads=plain,
+        gold=[
+            {"payload": p, "answer": {"ratings": {m["id"]: truth[m["id"]] for m in p["models"]}}}
+            for p in gold
+        ],
+        publish=True,
+    )
+    workers = []
+    for kind, n in counts.items():
+        for i in range(n):
+            workers.append(HitWorker(kind, i, base_url=base_url, config=config, tag=tag))
+            say(f"HITs: signed up {len(workers)}/{config.workers}")
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < config.max_seconds:
+        busy = False
+        for worker in workers:
+            busy |= worker.work(int(campaign["id"]), truth, gold_ids)
+        say(
+            f"HITs: {sum(w.answers for w in workers)} answers, "
+            f"{sum(w.blocked for w in workers)} blocked, {time.monotonic() - t0:.0f} s"
+        )
+        if not busy:
+            break
+    by_kind: dict[str, dict[str, Any]] = {}
+    for kind in WORKERS:
+        group = [w for w in workers if w.kind == kind]
+        if not group:
+            continue
+        blocked_at = [w.gold_at_block for w in group if w.gold_at_block is not None]
+        by_kind[kind] = {
+            "accounts": sum(w.signed_up for w in group),
+            "answers": sum(w.answers for w in group),
+            "gold_answers": sum(w.gold_answers for w in group),
+            "blocked": sum(w.blocked for w in group),
+            "caught_within_20_gold": sum(1 for g in blocked_at if g <= 20),
+            "gold_answers_at_block": blocked_at,
+        }
+    return {
+        "campaign": int(campaign["id"]),
+        "workers": by_kind,
+        "hits": config.hits,
+        "gold": config.gold,
+        "seconds": time.monotonic() - t0,
+        "targets": hit_targets(by_kind),
+        "note": "gold HITs are served after every plain HIT (order is_gold, id)",
+    }
+
+
 def write_report(report: Mapping[str, Any], directory: Path, stem: str = "crowd") -> list[Path]:
     """Write ``report`` as ``<stem>.json`` and a plot ``<stem>.png`` under ``directory``:
     per mix, right / wrong / open requests, and actual time to acceptance against the
@@ -506,7 +685,18 @@ def write_report(report: Mapping[str, Any], directory: Path, stem: str = "crowd"
     except ImportError:  # the JSON is the report; the plot is a view of it
         return paths
     mixes = list(report.get("mixes", []))
-    fig, (bars, scatter) = plt.subplots(1, 2, figsize=(12, 4.8))
+    hits = report.get("hits")
+    fig, axes = plt.subplots(1, 3 if hits else 2, figsize=(17 if hits else 12, 4.8))
+    bars, scatter = axes[0], axes[1]
+    if hits:
+        kinds = list(hits["workers"])
+        blocked = [
+            hits["workers"][k]["blocked"] / max(hits["workers"][k]["accounts"], 1) for k in kinds
+        ]
+        axes[2].bar(kinds, blocked, color=["#2a9d8f", "#e9c46a", "#e63946"][: len(kinds)])
+        axes[2].set_ylim(0, 1.05)
+        axes[2].set_ylabel("share of workers blocked")
+        axes[2].set_title(f"Rate HITs: workers blocked ({hits['gold']} gold HITs)")
     names = [str(m["mix"]) for m in mixes]
     x = np.arange(len(mixes))
     right = [m["summary"]["accepted_right"] for m in mixes]

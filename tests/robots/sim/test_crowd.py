@@ -294,3 +294,40 @@ def test_the_report_is_written_as_json_and_a_plot(tmp_path):
     again = json.loads(paths[0].read_text())
     assert again["mixes"][0]["summary"]["accepted_wrong"] == 1
     assert PILImage.open(paths[1]).size[0] > 600
+
+
+def test_raters_give_true_ratings_at_their_accuracy():
+    truth = {f"m{i}": 1 + i % 5 for i in range(3000)}
+    honest = crowd.Rater("honest", 0.9).rate(truth, random.Random(1))
+    exact = sum(honest[k] == v for k, v in truth.items()) / len(truth)
+    assert 0.88 < exact < 0.92
+    assert all(abs(honest[k] - v) <= 1 for k, v in truth.items())
+    clicks = crowd.Rater("random").rate(truth, random.Random(1))
+    assert set(clicks.values()) == {1, 2, 3, 4, 5}
+    assert 0.15 < sum(clicks[k] == v for k, v in truth.items()) / len(truth) < 0.25
+    assert crowd.Rater("sloppy").rate(truth, random.Random(2)) == crowd.Rater("sloppy").rate(
+        truth, random.Random(2)
+    )
+    with pytest.raises(ValueError):
+        crowd.Rater("wizard")
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_hit_workers_through_the_worker_pages_random_clickers_are_caught(crowd_server):
+    from robots.sim.crowd_http import HitConfig, run_hits
+
+    url, token = crowd_server
+    config = HitConfig(workers=3, mix={"honest": 2 / 3, "random": 1 / 3}, hits=1, gold=4)
+    config.accuracy = 1.0
+    result = run_hits(base_url=url, robot_token=token, config=config)
+    honest, clicker = result["workers"]["honest"], result["workers"]["random"]
+    assert honest["accounts"] == 2 and honest["answers"] == 2 * 5  # every HIT, gold last
+    assert honest["blocked"] == 0
+    assert clicker["blocked"] == 1 and clicker["caught_within_20_gold"] == 1
+    assert clicker["gold_answers_at_block"][0] >= 3  # spam_min_gold
+    targets = {t["name"]: t["met"] for t in result["targets"]}
+    assert targets == {
+        "honest workers blocked": True,
+        "random clickers caught within 20 gold answers": True,
+    }

@@ -47,9 +47,10 @@ from crowdplatform.accounts.services import robot_client_create, robot_token_iss
 from crowdplatform.labels.models import AttributeGroup, RateEstimate
 from crowdplatform.labels.selectors import current_cm
 from crowdplatform.labels.services import attribute_group_create, ground_truth_create
+from crowdplatform.labels.services.rates import rate_estimate_update
 from crowdplatform.media.services import image_store
-from robots.sim.crowd import Fact, World, parse_mix, picture, picture_png
-from robots.sim.crowd_http import CrowdConfig, run_mix, write_report
+from robots.sim.crowd import WORKERS, Fact, World, parse_mix, picture, picture_png
+from robots.sim.crowd_http import CrowdConfig, HitConfig, run_hits, run_mix, write_report
 
 ROBOT_NAME = "crowd-sim"
 ATTRIBUTES = ("soft", "medium", "hard")
@@ -194,6 +195,25 @@ class Command(BaseCommand):
         parser.add_argument(
             "--pace", type=float, default=0.9, help="share of the allowed rate players use"
         )
+        parser.add_argument(
+            "--workers",
+            type=int,
+            default=20,
+            help="HIT workers answering a rate campaign (0: none)",
+        )
+        parser.add_argument(
+            "--worker-mix",
+            default="honest=0.8,sloppy=0.1,random=0.1",
+            help="HIT worker shares (honest, sloppy, random)",
+        )
+        parser.add_argument("--gold", type=int, default=25, help="gold HITs of the rate campaign")
+        parser.add_argument("--hits", type=int, default=5, help="plain HITs of the rate campaign")
+        parser.add_argument(
+            "--calibrate",
+            action="store_true",
+            help="run the platform's c_m re-estimation (Celery beat's task) before each "
+            "mix posts its requests, so ETAs use the live rate of the earlier mixes",
+        )
         parser.add_argument("--out", default="", help="report directory (default var/crowd)")
         parser.add_argument(
             "--force", action="store_true", help="allow running with DJANGO_ENV=production"
@@ -204,6 +224,7 @@ class Command(BaseCommand):
             raise CommandError("Refusing to simulate a crowd in production (use --force).")
         try:
             mixes = [(spec, parse_mix(spec)) for spec in (options["mix"] or DEFAULT_MIXES)]
+            worker_mix = parse_mix(options["worker_mix"], WORKERS)
         except ValueError as exc:
             raise CommandError(str(exc)) from exc
         if options["players"] < 0 or options["bots"] < 0 or options["requests"] < 1:
@@ -247,6 +268,7 @@ class Command(BaseCommand):
                     pace=options["pace"],
                 )
                 label = spec + (f" +{options['bots']} bots" if options["bots"] else "")
+                calibrate = rate_estimate_update if options["calibrate"] else None
                 result = run_mix(
                     base_url=url,
                     robot_token=token,
@@ -257,12 +279,32 @@ class Command(BaseCommand):
                     name=f"[{k + 1}/{len(mixes)}] {label}",
                     tag=f"{run_tag}-{k}",
                     progress=self._progress,
+                    before_requests=calibrate,
                 )
                 result["mix"] = label
-                result["rule"] = rule
+                result["rule"] = {**rule, **platform_rule(group)}  # c_m as the requests saw it
                 report["mixes"].append(result)
                 self._end_progress()
                 self._print_mix(result)
+            if options["workers"] > 0:
+                hits = run_hits(
+                    base_url=url,
+                    robot_token=token,
+                    config=HitConfig(
+                        workers=options["workers"],
+                        mix=worker_mix,
+                        hits=options["hits"],
+                        gold=options["gold"],
+                        accuracy=options["accuracy"],
+                        seed=options["seed"],
+                        max_seconds=options["max_seconds"],
+                    ),
+                    tag=f"{run_tag}-hits",
+                    progress=self._progress,
+                )
+                report["hits"] = hits
+                self._end_progress()
+                self._print_hits(hits)
         finally:
             if stop is not None:
                 stop()
@@ -286,6 +328,18 @@ class Command(BaseCommand):
         stream = self.stderr._out if hasattr(self.stderr, "_out") else sys.stderr
         stream.write("\n")
         stream.flush()
+
+    def _print_hits(self, hits: dict[str, Any]) -> None:
+        for kind, w in hits["workers"].items():
+            self.stdout.write(
+                f"HIT workers {kind}: {w['accounts']} accounts, {w['answers']} answers "
+                f"({w['gold_answers']} gold), {w['blocked']} blocked"
+            )
+        for target in hits["targets"]:
+            met = "met" if target["met"] else "NOT met"
+            self.stdout.write(
+                f"    {target['name']}: {target['value']:.3g} (goal {target['goal']}) {met}"
+            )
 
     def _print_mix(self, result: dict[str, Any]) -> None:
         s = result["summary"]
