@@ -296,6 +296,25 @@ def test_the_report_is_written_as_json_and_a_plot(tmp_path):
     assert PILImage.open(paths[1]).size[0] > 600
 
 
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_a_sybil_plays_each_session_on_a_fresh_account(crowd_server):
+    result = run(
+        crowd_server,
+        "sybil",
+        players=1,
+        mix={"sybil": 1.0},
+        sybil_accounts=3,
+        requests=1,
+        min_matches=500,  # never accepted: the sybil keeps starting sessions
+        max_seconds=5.0,
+    )
+    sybil = result["populations"]["sybil"]
+    assert result["accounts_created"] == 3
+    assert sybil["sessions"] >= 3 and sybil["refusals"] == {}
+    assert sybil["matches_wrong"] > 0 and sybil["matches_right"] == 0
+
+
 def test_raters_give_true_ratings_at_their_accuracy():
     truth = {f"m{i}": 1 + i % 5 for i in range(3000)}
     honest = crowd.Rater("honest", 0.9).rate(truth, random.Random(1))
