@@ -160,7 +160,7 @@ def store_answers(n: int, n_ratings: int, seed: int = 0) -> tuple[Any, list[str]
         answer_rows.append((n + j + 1, n + j + 1, raters[j].pk, json.dumps({"ratings": ratings})))
     hit_sql = (
         f"INSERT INTO {HIT._meta.db_table} (id, campaign_id, payload, is_gold, mturk_hit_id, "  # noqa: S608
-        "created_at) VALUES (%s, %s, %s, %s, '', %s)"
+        "created_at, extra_assignments) VALUES (%s, %s, %s, %s, '', %s, 0)"
     )
     answer_sql = (
         f"INSERT INTO {Assignment._meta.db_table} (id, hit_id, worker_id, status, answer, "  # noqa: S608
@@ -256,7 +256,9 @@ def ms(seconds: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--n", type=int, default=100_000, help="approved build answers")
+    parser.add_argument(
+        "--n", type=int, default=30_000, help="approved build answers (the README: 100000)"
+    )
     parser.add_argument("--ratings", type=int, default=20_000, help="ratings in all")
     parser.add_argument("--requests", type=int, default=30, help="requests on the pool path")
     parser.add_argument("--old-requests", type=int, default=2, help="requests on the old path")

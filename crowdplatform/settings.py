@@ -138,6 +138,15 @@ APP_SETTINGS: list[Setting] = [
         group="Requests and API",
     ),
     Setting(
+        "SIGNUP_LIMIT_PER_HOUR",
+        int,
+        5,
+        "New accounts per client address and hour (a scripted sign-up wave gets a 429).",
+        env="SIGNUP_LIMIT_PER_HOUR",
+        minimum=1,
+        group="Requests and API",
+    ),
+    Setting(
         "LOGIN_FAILURE_WINDOW",
         int,
         900,

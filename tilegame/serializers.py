@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rest_framework import serializers
 
+from crowdplatform.core.api import RejectUnknownFields
 from tilegame import conf
 
 # No session gets anywhere near this many actions; a larger ``start`` could not even be
@@ -11,7 +12,7 @@ from tilegame import conf
 MAX_START = 1_000_000_000
 
 
-class SessionCreateSerializer(serializers.Serializer):
+class SessionCreateSerializer(RejectUnknownFields, serializers.Serializer):
     attribute_group = serializers.CharField(
         required=False,
         max_length=64,
@@ -19,7 +20,7 @@ class SessionCreateSerializer(serializers.Serializer):
     )
 
 
-class MovesSerializer(serializers.Serializer):
+class MovesSerializer(RejectUnknownFields, serializers.Serializer):
     seed = serializers.IntegerField(min_value=0, max_value=2**32 - 1)
     start = serializers.IntegerField(
         min_value=0,

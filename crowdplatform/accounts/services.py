@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import secrets
+import time
 from datetime import timedelta
 
 from django.contrib.auth import get_user_model
@@ -103,3 +105,24 @@ def robot_webhook_secret_rotate(*, client: RobotClient) -> str:
     RobotClient.objects.filter(pk=client.pk).update(webhook_secret=secret)
     client.webhook_secret = secret
     return secret
+
+
+def signup_allowed(*, address: str) -> bool:
+    """Count a sign-up from ``address``; False once ``SIGNUP_LIMIT_PER_HOUR`` is reached.
+
+    Counted in the shared cache (Redis in production) per client address and clock hour.
+    If the cache is down, sign-up fails open: a new account is untrusted anyway (its game
+    matches count only once it has passed honeypots), and people should not be turned
+    away by an outage.
+    """
+    from django.conf import settings
+    from django.core.cache import cache
+
+    from crowdplatform.core.outages import CACHE_ERRORS
+
+    key = f"signups:{hashlib.sha256(address.encode()).hexdigest()}:{int(time.time() // 3600)}"
+    try:
+        count = 1 if cache.add(key, 1, timeout=3600) else cache.incr(key)
+    except CACHE_ERRORS:
+        return True
+    return count <= int(settings.SIGNUP_LIMIT_PER_HOUR)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from django.apps import apps
+from django.conf import settings
 from django.contrib import messages
 from django.contrib.auth import login
 from django.contrib.auth.decorators import login_required
@@ -15,8 +16,9 @@ from rest_framework.request import Request
 from rest_framework.response import Response
 
 from crowdplatform.accounts.forms import ProfileForm, SignupForm
+from crowdplatform.accounts.lockout import client_address
 from crowdplatform.accounts.selectors import robot_client_of, user_is_requester
-from crowdplatform.accounts.services import profile_get_or_create, worker_signup
+from crowdplatform.accounts.services import profile_get_or_create, signup_allowed, worker_signup
 
 
 @require_http_methods(["GET", "POST"])
@@ -25,6 +27,14 @@ def signup(request):
         return redirect("home")
     form = SignupForm(request.POST or None)
     if request.method == "POST" and form.is_valid():
+        if not signup_allowed(address=client_address(request)):
+            limit = settings.SIGNUP_LIMIT_PER_HOUR
+            form.add_error(
+                None,
+                f"Too many new accounts from your address (at most {limit} an hour); "
+                "try again later.",
+            )
+            return render(request, "accounts/signup.html", {"form": form}, status=429)
         user = worker_signup(
             username=form.cleaned_data["username"],
             password=form.cleaned_data["password1"],

@@ -164,3 +164,26 @@ def test_failures_are_counted_in_the_database_for_every_process(settings, worker
     Client().post("/accounts/login/", {"username": worker.username, "password": "wrong"})
     attempt = AccessAttempt.objects.get(username=worker.username)
     assert attempt.failures_since_start == 1
+
+
+def test_sign_up_is_throttled_per_address(settings):
+    """A script that makes accounts from one address gets a 429 after the hourly limit
+    (it made 20 in 9 s before); another address is not affected."""
+    from django.contrib.auth import get_user_model
+
+    settings.SIGNUP_LIMIT_PER_HOUR = 3
+    codes = []
+    for i in range(5):
+        response = Client(REMOTE_ADDR="192.0.2.10").post(
+            reverse("signup"),
+            {"username": f"bot{i}", "password1": "a-Long-passw0rd", "password2": "a-Long-passw0rd"},
+        )
+        codes.append(response.status_code)
+    assert codes == [302, 302, 302, 429, 429]
+    assert "Too many new accounts" in response.content.decode()
+    assert get_user_model().objects.filter(username__startswith="bot").count() == 3
+    other = Client(REMOTE_ADDR="198.51.100.20").post(
+        reverse("signup"),
+        {"username": "person", "password1": "a-Long-passw0rd", "password2": "a-Long-passw0rd"},
+    )
+    assert other.status_code == 302

@@ -205,3 +205,12 @@ def test_the_atlas_is_the_smaller_lossless_encoding():
         assert len(data) <= png.tell()
         decoded = PILImage.open(io.BytesIO(data)).convert("RGB")
         assert decoded.tobytes() == sheet.tobytes() and ext in ("webp", "png")
+
+
+def test_a_typo_in_the_session_request_is_a_400_naming_it(worker_client, group):
+    """``atribute_group`` used to give a session in a random group; now it names the field."""
+    response = worker_client.post(
+        "/api/v1/game/sessions/", {"atribute_group": group.name}, format="json"
+    )
+    assert response.status_code == 400 and "atribute_group" in response.json()
+    assert not GameSession.objects.exists()
