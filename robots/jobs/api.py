@@ -25,12 +25,12 @@ from drf_spectacular.utils import (
 )
 from rest_framework import exceptions, mixins, serializers, status, viewsets
 from rest_framework.decorators import action
-from rest_framework.parsers import JSONParser
 from rest_framework.request import Request
 from rest_framework.response import Response
 
 from crowdplatform.accounts.permissions import IsRobotClient
 from crowdplatform.accounts.selectors import robot_client_of
+from crowdplatform.core.parsers import JSONParser
 from robots.jobs import selectors, services
 from robots.jobs.models import RobotJob
 from robots.jobs.serializers import (
@@ -85,7 +85,7 @@ class RobotJobViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, viewsets
 
     permission_classes = [IsRobotClient]
     serializer_class = RobotJobSerializer
-    parser_classes = [JSONParser]
+    parser_classes = [JSONParser]  # the checked parser (depth limit, NUL/surrogates)
 
     @property
     def client(self):

@@ -123,7 +123,14 @@ def world(db, settings, robot, worker):
     robot_api.credentials(HTTP_AUTHORIZATION=f"Token {robot[1]}")
     player_api = APIClient()
     player_api.force_login(worker)
-    ids = {"/api/v1/attribute-groups/": own.pk, "/api/v1/game/sessions/": session.pk}
+    from robots.jobs.services import job_create
+
+    job, _ = job_create(client=robot[0], kind="generic", payload={"step": 1})
+    ids = {
+        "/api/v1/attribute-groups/": own.pk,
+        "/api/v1/game/sessions/": session.pk,
+        "/api/v1/robot-jobs/": job.pk,
+    }
     return {"robot": robot_api, "player": player_api, "ids": ids}
 
 

@@ -42,9 +42,12 @@ def _picture() -> bytes:
 
 
 def _campaign():
+    from crowdplatform.accounts.services import robot_client_create
+
     requester = requester_create(username="rita", password=PASSWORD)
+    robot, _ = robot_client_create(name="rita-robot", owner=requester)
     data = _picture()
-    image, _ = image_store(upload=data, client=None)
+    image, _ = image_store(upload=data, client=robot)  # the requester's robot's image
     campaign_create(
         kind="outline",
         title=TITLE,
