@@ -25,6 +25,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
+import numpy as np
 from django.conf import settings
 from django.core.cache import cache
 from django.db.models import Count, ExpressionWrapper, F, IntegerField, Q, QuerySet, Value
@@ -35,6 +36,7 @@ from crowdplatform.accounts.models import RobotClient
 from crowdplatform.labels import activity, matching_rate
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label, Match, RateEstimate
 from crowdplatform.media.models import Image
+from crowdplatform.quality import overlap
 from crowdplatform.quality.majority import matches_needed
 from crowdplatform.quality.wilson import Z_95, wilson_interval
 
@@ -202,8 +204,19 @@ def label_eta_seconds(
     rate = rate or group_rate(group=label.group)
     if rate.a_t < 1 or sum(rate.sizes) != rate.a_t:
         return None
+    # eq. 1 assumes each game draws its k requests uniformly: a label is in a game with
+    # probability min(1, k / l). Games draw by need, so this label's probability is its
+    # inclusion probability pi; it fares as if among l * min(1, k / l) / pi labels (= l
+    # when all weigh the same, or when there are fewer requests than slots).
+    labels = float(rate.open_requests)
+    share = draw_share(label.group, label)
+    k = int(settings.TILEGAME_REQUESTS_PER_GAME)
+    if share is not None and k > 0 and labels > 0:
+        if share <= 0:
+            return None
+        labels = labels * min(1.0, k / labels) / share
     return matching_rate.eta_seconds(
-        need, rate.c_m, rate.players, rate.open_requests, rate.a_g, rate.a_t, rate.sizes
+        need, rate.c_m, rate.players, labels, rate.a_g, rate.a_t, rate.sizes
     )
 
 
@@ -309,36 +322,89 @@ def ground_truth_for_game(
     return out
 
 
+def _open_requests(
+    group: AttributeGroup, attribute_ids: Sequence[int] | None, exclude_ids: Iterable[int] = ()
+) -> QuerySet[Label]:
+    qs = Label.objects.filter(group=group, status=Label.Status.REQUEST).exclude(
+        pk__in=list(exclude_ids)
+    )
+    qs = qs.annotate(hint_count=Count("hints", distinct=True))
+    if attribute_ids is not None:
+        qs = qs.annotate(
+            hint_fit=Count("hints", filter=Q(hints__in=attribute_ids), distinct=True)
+        ).filter(Q(hint_count=0) | Q(hint_fit__gt=0))
+    return qs.annotate(
+        short=Greatest(
+            ExpressionWrapper(F("min_matches") - F("matches"), output_field=IntegerField()),
+            Value(0),
+        )
+    )
+
+
+def request_need(labels: Sequence[Label], *, now: datetime | None = None) -> list[float]:
+    """The draw weight of each open request (``quality.overlap.request_weights``): matches
+    still short, age, hint fit. A request past ``min_matches`` but not yet confident keeps
+    a small weight (short counts as 1): it gets more answers without hogging slots."""
+    now = now or timezone.now()
+    short = [max(int(getattr(label, "short", 0)), 1) for label in labels]
+    age = [max((now - label.created_at).total_seconds(), 0.0) for label in labels]
+    fit = []
+    for label in labels:
+        hints = int(getattr(label, "hint_count", 0) or 0)
+        fit.append(1.0 if hints == 0 else float(getattr(label, "hint_fit", hints)) / hints)
+    return [float(w) for w in overlap.request_weights(short, age, fit)]
+
+
+#: Open requests considered for one game's draw (the most needed first).
+REQUEST_DRAW_POOL = 500
+
+
 def open_requests_for_game(
     group: AttributeGroup,
     attributes: Sequence[Attribute],
     n: int,
     *,
     exclude_ids: Iterable[int] = (),
+    rng: random.Random | None = None,
 ) -> list[Label]:
     """Up to ``n`` open requests of the group to mix into a game with ``attributes``.
 
     Never withdrawn or accepted ones. A request whose hints (permissible attributes) do
     not include any of the game's attributes is left out: no match could count for it.
-    Order of preference: requests whose hints fit the game's attributes, then those
-    closest to acceptance (fewest matches short of ``min_matches``), then the oldest.
+
+    With ``rng`` (the game passes one) the requests are **drawn at random, weighted by
+    need** (:func:`request_need`) without replacement, so players do not all see the same
+    top requests; the ETA assumes the same draw (:func:`label_eta_seconds`). Without it,
+    the order of preference: hints that fit, then closest to acceptance, then the oldest.
     """
     attribute_ids = [a.pk for a in attributes]
-    qs = (
-        Label.objects.filter(group=group, status=Label.Status.REQUEST)
-        .exclude(pk__in=list(exclude_ids))
-        .annotate(
-            hint_count=Count("hints", distinct=True),
-            hint_fit=Count("hints", filter=Q(hints__in=attribute_ids), distinct=True),
-        )
-        .filter(Q(hint_count=0) | Q(hint_fit__gt=0))
-        .annotate(
-            short=Greatest(
-                ExpressionWrapper(F("min_matches") - F("matches"), output_field=IntegerField()),
-                Value(0),
-            )
-        )
-        .order_by("-hint_fit", "short", "created_at", "id")
-        .select_related("image")
+    qs = _open_requests(group, attribute_ids, exclude_ids).order_by(
+        "-hint_fit", "short", "created_at", "id"
     )
-    return list(qs[: max(n, 0)])
+    if rng is None:
+        return list(qs.select_related("image")[: max(n, 0)])
+    pool = list(qs.select_related("image")[:REQUEST_DRAW_POOL])
+    if not pool or n <= 0:
+        return []
+    picked = overlap.sample_requests(
+        request_need(pool), min(n, len(pool)), np.random.default_rng(rng.getrandbits(64))
+    )
+    return [pool[int(i)] for i in picked]
+
+
+def draw_share(group: AttributeGroup, label: Label) -> float | None:
+    """P(``label`` is among the requests a game of ``group`` draws), under the weighted
+    draw; cached per group for a minute. None when the label is not open."""
+    key = f"labels:draw-share:{group.pk}"
+    shares = cache.get(key)
+    if shares is None:
+        pool = list(
+            _open_requests(group, None).order_by("short", "created_at", "id")[:REQUEST_DRAW_POOL]
+        )
+        k = int(settings.TILEGAME_REQUESTS_PER_GAME)
+        shares = {}
+        if pool and k > 0:
+            pi = overlap.inclusion_probabilities(request_need(pool), min(k, len(pool)))
+            shares = {label.pk: float(p) for label, p in zip(pool, pi, strict=True)}
+        cache.set(key, shares, 60)
+    return shares.get(label.pk)
