@@ -9,6 +9,7 @@ the same opaque kind of token, and tiles appear in a random order.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any
 
 from django.db.models import F, Q, QuerySet, Window
@@ -16,6 +17,11 @@ from django.db.models.functions import RowNumber
 
 from crowdplatform.labels.models import AttributeGroup
 from crowdplatform.labels.selectors import playable_attributes
+from crowdplatform.labels.services.matches import (
+    LabelSnapshot,
+    label_snapshot_annotations,
+    label_snapshot_from,
+)
 from tilegame import conf, engine
 from tilegame.atlas import Atlas
 from tilegame.models import GameSession, PlayerStats, SessionTile
@@ -42,6 +48,49 @@ def sessions_of_player(*, player, status: str | None = None) -> QuerySet[GameSes
 def session_of_player(*, player, session_id: int) -> GameSession | None:
     """The player's own session, or ``None`` (someone else's is indistinguishable from none)."""
     return sessions_of_player(player=player).filter(pk=session_id).first()
+
+
+@dataclass
+class MovesSnapshot:
+    """What a move submission reads before it replays: the session (with its verified
+    state), its unknown and honeypot tiles by index, and the labels behind the unknown
+    tiles as the label system needs them to record matches."""
+
+    session: GameSession
+    tiles: dict[int, SessionTile]
+    labels: dict[int, LabelSnapshot]
+
+
+def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSnapshot | None:
+    """The player's session for a move submission, read in one query (``None``: not theirs).
+
+    Without ``lock`` nothing is locked (the submission's conditional update checks that
+    the session did not move on meanwhile); with ``lock`` the session row is locked
+    (``FOR UPDATE``; call it inside a transaction).
+    """
+    rows = (
+        SessionTile.objects.filter(session_id=session_id, session__player=player)
+        .exclude(kind=SessionTile.Kind.KNOWN)
+        .select_related("session")
+        .annotate(**label_snapshot_annotations(SessionTile, "label", player_id=player.pk))
+        .order_by("index")
+    )
+    if lock:
+        rows = rows.select_for_update(of=("session",))
+    tiles = list(rows)
+    if tiles:
+        session = tiles[0].session
+    else:  # a tile set of known tiles only
+        query = GameSession.objects.filter(pk=session_id, player=player)
+        session = (query.select_for_update() if lock else query).first()
+        if session is None:
+            return None
+    labels = {
+        t.label_id: label_snapshot_from(t, t.label_id)
+        for t in tiles
+        if t.kind == SessionTile.Kind.UNKNOWN
+    }
+    return MovesSnapshot(session=session, tiles={t.index: t for t in tiles}, labels=labels)
 
 
 def session_tiles_public(

@@ -61,7 +61,8 @@ from random import Random, SystemRandom
 from typing import Any
 
 from django.db import transaction
-from django.db.models import F
+from django.db.models import ExpressionWrapper, F, FloatField, Value
+from django.db.models.functions import Greatest
 from django.utils import timezone
 
 from crowdplatform.core.errors import Conflict, InvalidInput, NotFound, RateLimited, Unprocessable
@@ -71,7 +72,12 @@ from crowdplatform.labels.selectors import (
     open_requests_for_game,
     playable_attributes,
 )
-from crowdplatform.labels.services import match_record
+from crowdplatform.labels.services.matches import (
+    MatchClaim,
+    matches_preview,
+    matches_record,
+    update_returning,
+)
 from tilegame import conf, engine
 from tilegame.atlas import atlas_build
 from tilegame.models import (
@@ -82,7 +88,7 @@ from tilegame.models import (
     RefusedSubmission,
     SessionTile,
 )
-from tilegame.selectors import group_is_playable, playable_groups
+from tilegame.selectors import MovesSnapshot, group_is_playable, playable_groups, session_for_moves
 
 
 class GameUnavailable(Conflict):
@@ -288,7 +294,6 @@ def _verified_log(session: GameSession, start: int, stop: int) -> list[Any]:
 
 def _check(
     session: GameSession,
-    play: GameSession,
     *,
     seed: Any,
     start: int,
@@ -301,7 +306,7 @@ def _check(
         raise MoveConflict("session_finished", "This session has ended.")
     if seed != session.seed:
         raise MoveRefused("wrong_seed", "The seed is not this session's.")
-    verified = play.actions_verified
+    verified = session.actions_verified
     if start > verified:
         raise MoveConflict(
             "out_of_sync",
@@ -320,7 +325,7 @@ def _check(
                 )
     tail = actions[overlap:]
     if not tail:
-        if start + len(actions) == verified and digest != play.digest:
+        if start + len(actions) == verified and digest != session.digest:
             raise MoveRefused("digest_mismatch", "The digest does not match the verified state.")
         return [], None, []
     elapsed = max((now - session.created_at).total_seconds(), 0.0)
@@ -332,7 +337,10 @@ def _check(
         )
     try:
         state, results = engine.replay(
-            session.seed, play.tile_codes, tail, from_state=engine.state_from_json(play.state_json)
+            session.seed,
+            session.tile_codes,
+            tail,
+            from_state=engine.state_from_json(session.state_json),
         )
     except engine.ReplayError as exc:
         index = None if exc.index is None else overlap + exc.index
@@ -344,70 +352,143 @@ def _check(
     return tail, state, [dict(r) for r in results]
 
 
-def _record_matches(
-    session: GameSession, play: GameSession, results: list[dict[str, Any]]
-) -> tuple[int, int, int]:
-    """Record the batch's matches; return (recorded, honeypot matches, honeypots right)."""
-    if not any(r.get("match") for r in results):
-        return 0, 0, 0
-    tiles = {t.index: t for t in SessionTile.objects.filter(session=session)}
-    attribute_ids = play.attribute_ids
-    attributes = Attribute.objects.in_bulk(attribute_ids)
-    unknown: list[tuple[int, int, Attribute]] = []
-    honey_seen = honey_right = 0
-    base = play.actions_verified
+def _claims(
+    snap: MovesSnapshot, results: list[dict[str, Any]], base: int
+) -> tuple[list[MatchClaim], list[HoneypotResult]]:
+    """The batch's matches: claims on label requests, and honeypot results (no query)."""
+    session = snap.session
+    attribute_ids = session.attribute_ids
+    claims: list[MatchClaim] = []
+    honeypots: list[HoneypotResult] = []
     for k, result in enumerate(results):
         match = result.get("match")
         if not match:
             continue
-        tile = tiles[match["tile"]]
-        attribute = attributes[attribute_ids[match["attribute"]]]
+        tile = snap.tiles.get(match["tile"])
+        if tile is None:  # a known tile cannot be "matched"; the engine never says so
+            continue
+        attribute_id = attribute_ids[match["attribute"]]
         index = base + k
         if tile.kind == SessionTile.Kind.UNKNOWN:
-            unknown.append((tile.label_id, index, attribute))
+            claims.append(MatchClaim(tile.label_id, attribute_id, f"a{index}"))
         elif tile.kind == SessionTile.Kind.HONEYPOT:
-            correct = attribute.pk == tile.attribute_id
-            _, created = HoneypotResult.objects.get_or_create(
-                session=session,
-                action_index=index,
-                defaults={
-                    "player_id": session.player_id,
-                    "label_id": tile.label_id,
-                    "attribute": attribute,
-                    "correct": correct,
-                },
+            honeypots.append(
+                HoneypotResult(
+                    session_id=session.pk,
+                    player_id=session.player_id,
+                    label_id=tile.label_id,
+                    attribute_id=attribute_id,
+                    correct=attribute_id == tile.attribute_id,
+                    action_index=index,
+                )
             )
-            if created:
-                honey_seen += 1
-                honey_right += int(correct)
-    recorded = 0
-    for label_id, index, attribute in sorted(unknown, key=lambda u: (u[0], u[1])):
-        outcome = match_record(
-            label=label_id,
-            attribute=attribute,
-            player=session.player,
-            game_session=session,
-            dedupe_key=f"a{index}",
+    claims.sort(key=lambda c: (c.label_id, int(c.dedupe_key[1:])))
+    return claims, honeypots
+
+
+def _stats_add(
+    player, *, xp: int, reached: int, score: int, best: int, matches: int, seen: int, right: int
+) -> PlayerStats:
+    """Add a batch to the player's statistics in one ``UPDATE … SET x = x + …``."""
+    now = timezone.now()
+    values: dict[str, Any] = {
+        "xp": F("xp") + xp,
+        "level": Greatest(F("level"), Value(reached)),
+        "total_score": Greatest(F("total_score") + Value(score), Value(0)),
+        "best_score": Greatest(F("best_score"), Value(best)),
+        "matches": F("matches") + matches,
+        "honeypot_seen": F("honeypot_seen") + seen,
+        "honeypot_correct": F("honeypot_correct") + right,
+        "updated_at": now,
+    }
+    if seen:  # (correct + 1) / (seen + 2), from the row's values before this update
+        values["reliability"] = ExpressionWrapper(
+            (F("honeypot_correct") + Value(right + 1.0)) / (F("honeypot_seen") + Value(seen + 2.0)),
+            output_field=FloatField(),
         )
-        recorded += int(outcome.recorded)
-    return recorded, honey_seen, honey_right
+    fields = ["xp", "level"]
+    row = update_returning(PlayerStats.objects.filter(player_id=player.pk), values, fields)
+    if row is None:  # no statistics row yet (sessions made outside game_session_create)
+        PlayerStats.objects.get_or_create(player_id=player.pk)
+        row = update_returning(PlayerStats.objects.filter(player_id=player.pk), values, fields)
+    return PlayerStats(player_id=player.pk, xp=row[0], level=row[1])
 
 
 def _apply(
-    session: GameSession,
-    play: GameSession,
+    snap: MovesSnapshot,
+    player,
     tail: list[Any],
     state: engine.GameState,
     results: list[dict[str, Any]],
     now: datetime,
-) -> MovesOutcome:
-    start = play.actions_verified
-    before_total = play.total
-    recorded, honey_seen, honey_right = _record_matches(session, play, results)
+) -> MovesOutcome | None:
+    """Write a verified batch; ``None`` if the session moved on since ``snap`` was read.
+
+    Statements: the session's conditional ``UPDATE`` (it takes the session's row lock,
+    first of all locks), the label system's batch (:func:`matches_record`: one
+    ``UPDATE`` per label with new matches, the matches, the counts), the honeypot
+    results, the batch log row and the player's statistics.
+    """
+    session = snap.session
+    start = session.actions_verified
+    before_total = session.total
+    claims, honeypots = _claims(snap, results, start)
+    predicted = matches_preview(claims, snap.labels) if claims else 0
     levels_cleared = sum(r["events"].count("level_cleared") for r in results)
     points = sum(r["points"] for r in results if r["kind"] == "clear")
     xp = points + conf.level_xp() * levels_cleared
     new_digest = engine.digest(state)  # equal to the client's, checked in _check
+    fields: dict[str, Any] = {
+        "state_json": engine.state_to_json(state),
+        "digest": new_digest,
+        "actions_verified": start + len(tail),
+        "level": state.level,
+        "phase": state.phase,
+        "score": state.score,
+        "total": state.total,
+        "errors": state.errors,
+        "matches": state.matches,
+        "labels_matched": session.labels_matched + predicted,
+        "xp": session.xp + xp,
+        "last_activity_at": now,
+        "updated_at": now,
+    }
+    if state.phase == engine.OVER:
+        fields.update(
+            closed_reason=GameSession.Closed.GAME_OVER,
+            finished_at=now,
+            status=GameSession.Status.FINISHED,
+        )
+    moved = GameSession.objects.filter(
+        pk=session.pk,
+        status=GameSession.Status.ACTIVE,
+        actions_verified=start,
+        digest=session.digest,
+    ).update(**fields)
+    if not moved:
+        return None
+    for name, value in fields.items():
+        setattr(session, name, value)
+
+    recorded = 0
+    if claims:
+        outcome = matches_record(
+            player=player,
+            game_session=session,
+            claims=claims,
+            snapshots=snap.labels,
+            keys_are_new=True,  # actions past the verified ones, under the session lock
+            now=now,
+        )
+        recorded = outcome.recorded
+        if recorded != predicted:  # a label changed meanwhile (accepted, capped)
+            GameSession.objects.filter(pk=session.pk).update(
+                labels_matched=F("labels_matched") + (recorded - predicted)
+            )
+            session.labels_matched += recorded - predicted
+    if honeypots:
+        HoneypotResult.objects.bulk_create(honeypots)
+    honey_right = sum(1 for h in honeypots if h.correct)
     MoveBatch.objects.create(
         session=session,
         start=start,
@@ -418,65 +499,32 @@ def _apply(
         matches=sum(1 for r in results if r["match"]),
         recorded=recorded,
     )
-    play.state_json = engine.state_to_json(state)
-    play.digest = new_digest
-    play.actions_verified = start + len(tail)
-    play.level, play.phase, play.score = state.level, state.phase, state.score
-    play.total, play.errors, play.matches = state.total, state.errors, state.matches
-    play.labels_matched += recorded
-    play.xp += xp
-    if state.phase == engine.OVER:
-        play.closed_reason = GameSession.Closed.GAME_OVER
-        play.finished_at = now
-        session.status = GameSession.Status.FINISHED
-    session.last_activity_at = now
-    session.save(
-        update_fields=[
-            "state_json",
-            "digest",
-            "actions_verified",
-            "level",
-            "phase",
-            "score",
-            "total",
-            "errors",
-            "matches",
-            "labels_matched",
-            "xp",
-            "closed_reason",
-            "finished_at",
-            "updated_at",
-            "status",
-            "last_activity_at",
-        ]
+    stats = _stats_add(
+        player,
+        xp=xp,
+        reached=state.level + (1 if state.phase == engine.CLEARED else 0),
+        score=state.total - before_total,
+        best=state.total,
+        matches=recorded,
+        seen=len(honeypots),
+        right=honey_right,
     )
-
-    stats = _stats_for_update(session.player)
-    reached = state.level + (1 if state.phase == engine.CLEARED else 0)
-    stats.xp += xp
-    stats.level = max(stats.level, reached)
-    stats.total_score = max(stats.total_score + state.total - before_total, 0)
-    stats.best_score = max(stats.best_score, state.total)
-    stats.matches += recorded
-    stats.honeypot_seen += honey_seen
-    stats.honeypot_correct += honey_right
-    stats.reliability = (stats.honeypot_correct + 1) / (stats.honeypot_seen + 2)
-    stats.save()
     return MovesOutcome(
         session=session,
-        play=play,
+        play=session,
         new_actions=len(tail),
         results=results,
         recorded=recorded,
-        honeypots=honey_seen,
+        honeypots=len(honeypots),
         xp_gained=xp,
         stats=stats,
     )
 
 
 def _refusal_record(
-    session: GameSession, play: GameSession, exc: MoveRefused, start: int, count: int
+    session: GameSession, exc: MoveRefused, start: int, count: int, now: datetime
 ) -> None:
+    """Record a refusal (the session row is locked by the caller)."""
     RefusedSubmission.objects.create(
         session=session,
         code=exc.code[:32],
@@ -486,16 +534,20 @@ def _refusal_record(
         actions=count,
     )
     if exc.counted:
-        play.refusals += 1
-        play.save(update_fields=["refusals", "updated_at"])
-        if play.refusals >= conf.max_refusals() and session.status == GameSession.Status.ACTIVE:
-            _close(
-                session,
-                GameSession.Closed.REFUSALS,
-                GameSession.Status.ABANDONED,
-                timezone.now(),
+        fields: dict[str, Any] = {"refusals": session.refusals + 1, "updated_at": now}
+        if (
+            fields["refusals"] >= conf.max_refusals()
+            and session.status == GameSession.Status.ACTIVE
+        ):
+            fields.update(
+                status=GameSession.Status.ABANDONED,
+                closed_reason=GameSession.Closed.REFUSALS,
+                finished_at=now,
             )
-    exc.refusals = play.refusals
+        GameSession.objects.filter(pk=session.pk).update(**fields)
+        for name, value in fields.items():
+            setattr(session, name, value)
+    exc.refusals = session.refusals
     exc.session_status = session.status
 
 
@@ -511,6 +563,13 @@ def game_moves_submit(
 ) -> MovesOutcome:
     """Verify and record a batch of moves (see the module docstring for the protocol).
 
+    The session is read and the batch replayed without a lock (one query, no
+    transaction open during the replay); the writes then start with a conditional
+    ``UPDATE`` of the session that only succeeds if it is still in the state that was
+    replayed. If it moved on meanwhile (a concurrent resubmission), or the submission is
+    refused, the submission is checked again with the session row locked, and a refusal
+    is recorded under that lock.
+
     Raises
     ------
     SessionNotFound
@@ -518,27 +577,41 @@ def game_moves_submit(
     MoveRefused
         The submission does not replay; only the refusal was recorded.
     """
+    now = now or timezone.now()
+    body = {"seed": seed, "start": start, "actions": actions, "digest": digest}
+    snap = session_for_moves(player=player, session_id=session_id)
+    if snap is None:
+        raise SessionNotFound(session_id)
+    try:
+        tail, state, results = _check(snap.session, now=now, **body)
+    except MoveRefused:
+        return _submit_locked(session_id, player, body, now)
+    if state is None:
+        return MovesOutcome(session=snap.session, play=snap.session, duplicate=True)
+    with transaction.atomic():
+        outcome = _apply(snap, player, tail, state, results, now)
+    if outcome is not None:
+        return outcome
+    return _submit_locked(session_id, player, body, now)
+
+
+def _submit_locked(session_id: int, player, body: dict[str, Any], now: datetime) -> MovesOutcome:
+    """:func:`game_moves_submit` with the session row locked from the start."""
     refused: MoveRefused | None = None
     with transaction.atomic():
-        session = (
-            GameSession.objects.select_for_update(of=("self",))
-            .filter(pk=session_id, player=player)
-            .select_related("player")
-            .first()
-        )
-        if session is None:
+        snap = session_for_moves(player=player, session_id=session_id, lock=True)
+        if snap is None:
             raise SessionNotFound(session_id)
-        play = session  # the verified state is on the session row itself
-        now = now or timezone.now()
         try:
-            with transaction.atomic():
-                tail, state, results = _check(
-                    session, play, seed=seed, start=start, actions=actions, digest=digest, now=now
-                )
-                if state is None:
-                    return MovesOutcome(session=session, play=play, duplicate=True)
-                return _apply(session, play, tail, state, results, now)
+            tail, state, results = _check(snap.session, now=now, **body)
         except MoveRefused as exc:
-            _refusal_record(session, play, exc, start, len(actions))
+            _refusal_record(snap.session, exc, body["start"], len(body["actions"]), now)
             refused = exc
+        else:
+            if state is None:
+                return MovesOutcome(session=snap.session, play=snap.session, duplicate=True)
+            outcome = _apply(snap, player, tail, state, results, now)
+            if outcome is None:  # impossible while the row is locked
+                raise RuntimeError("the locked session changed")
+            return outcome
     raise refused

@@ -25,17 +25,30 @@ matches of one label one player may contribute (``capped``).
 
 Callers that record several matches in one transaction should call it in ascending
 label id order, so that two transactions never wait on each other's locks (deadlock).
+
+:func:`matches_record` records a whole batch (the game's verified moves) with the same
+semantics in a constant number of statements: one unlocked read of every label's state
+(:func:`label_snapshots`, or the caller's own query through
+:func:`label_snapshot_annotations`), one conditional ``UPDATE`` per label that gets new
+matches (it takes the label's row lock, in ascending id order, and only succeeds when the
+label is still what the snapshot saw; otherwise that label is locked, re-read and
+recomputed), one ``INSERT`` of the new matches and one ``INSERT … ON CONFLICT DO UPDATE``
+that adds them to the per-attribute counts.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from decimal import Decimal
+from typing import Any, Protocol
 
 from django.conf import settings
 from django.core.exceptions import ValidationError
-from django.db import IntegrityError, transaction
-from django.db.models import F
+from django.db import IntegrityError, connections, router, transaction
+from django.db.models import Case, F, IntegerField, Q, TextField, Value, When, sql
+from django.db.models.expressions import RawSQL
 from django.utils import timezone
 
 from crowdplatform.labels.events import delivery_for_acceptance
@@ -184,3 +197,466 @@ def match_record(
     if accepted:
         delivery_for_acceptance(label=locked)
     return MatchOutcome(True, RECORDED, locked, match, accepted)
+
+
+# --- batches -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MatchClaim:
+    """One match of a batch: ``label_id`` matched with ``attribute_id``, once per key."""
+
+    label_id: int
+    attribute_id: int
+    dedupe_key: str
+
+
+@dataclass
+class LabelSnapshot:
+    """What :func:`matches_record` needs to know of a label, read in one statement.
+
+    Attributes
+    ----------
+    pk, group_id, status, matches, min_matches, accept_confidence
+        The label's columns.
+    counts : dict[int, int]
+        Matches per attribute id (attributes without matches left out).
+    names : dict[int, str]
+        Name of every attribute of the label's group (tie-breaks, validation).
+    hints : frozenset[int]
+        The permitted attribute ids; empty means any attribute of the group.
+    player_matches : int
+        The player's matches of this label (read only when a per-player cap is set).
+    """
+
+    pk: int
+    group_id: int
+    status: str
+    matches: int
+    min_matches: int
+    accept_confidence: Decimal
+    counts: dict[int, int] = field(default_factory=dict)
+    names: dict[int, str] = field(default_factory=dict)
+    hints: frozenset[int] = frozenset()
+    player_matches: int = 0
+
+
+@dataclass(frozen=True)
+class ClaimOutcome:
+    """What happened to one claim: ``reason`` as in :class:`MatchOutcome`."""
+
+    claim: MatchClaim
+    reason: str
+
+    @property
+    def recorded(self) -> bool:
+        return self.reason == RECORDED
+
+
+@dataclass
+class MatchesOutcome:
+    """What :func:`matches_record` did: one outcome per claim, in the claims' order."""
+
+    outcomes: list[ClaimOutcome] = field(default_factory=list)
+    accepted: list[int] = field(default_factory=list)
+
+    @property
+    def recorded(self) -> int:
+        return sum(1 for o in self.outcomes if o.recorded)
+
+
+# Correlated sub-selects of a label snapshot (names quoted from the models' _meta). An
+# aggregate over no rows is NULL, read as empty.
+_SNAPSHOT_SQL = {
+    "snap_counts": (
+        "(SELECT {join}(CAST(c.attribute_id AS TEXT) || ':' || CAST(c.{count} AS TEXT), ',')"
+        " FROM {counts} c WHERE c.label_id = {label} AND c.{count} > 0)"
+    ),
+    "snap_names": (
+        "(SELECT {join}(CAST(a.id AS TEXT) || ':' || a.name, ',')"
+        " FROM {attributes} a WHERE a.group_id = {group})"
+    ),
+    "snap_hints": (
+        "(SELECT {join}(CAST(h.attribute_id AS TEXT), ',')"
+        " FROM {hints} h WHERE h.label_id = {label})"
+    ),
+}
+_PLAYER_SQL = "(SELECT COUNT(*) FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
+
+
+def label_snapshot_annotations(
+    model: type | None = None, fk: str = "label", *, player_id: int | None = None
+) -> dict:
+    """Annotations that read a :class:`LabelSnapshot` in the caller's own query.
+
+    Parameters
+    ----------
+    model : model class, optional
+        The model of the annotated queryset, with a foreign key ``fk`` to the label
+        (e.g. the game's session tiles); ``None`` for a queryset of labels.
+    fk : str, default "label"
+        That foreign key's name.
+    player_id : int, optional
+        The player whose matches count against ``LABELS_MAX_MATCHES_PER_PLAYER``.
+
+    Returns
+    -------
+    dict
+        ``annotate(**...)`` keyword arguments; read the rows back with
+        :func:`label_snapshot_from`. Each is one value per row (no join multiplies rows);
+        the per-label lists (counts, the group's attribute names, hints) come as
+        comma-joined text from correlated sub-selects, written as SQL so that building
+        the query costs next to nothing on the hot path.
+    """
+    connection = connections[router.db_for_read(Label)]
+    qn = connection.ops.quote_name
+    labels = qn(Label._meta.db_table)
+    if model is None:
+        prefix, label_ref = "", f"{labels}.{qn('id')}"
+    else:
+        column = model._meta.get_field(fk).column
+        prefix, label_ref = f"{fk}__", f"{qn(model._meta.db_table)}.{qn(column)}"
+    names = {
+        "label": label_ref,
+        "group": f"{labels}.{qn('group_id')}",  # joined by F("…group_id") below
+        "counts": qn(LabelAttributeCount._meta.db_table),
+        "attributes": qn(Attribute._meta.db_table),
+        "hints": qn(Label.hints.through._meta.db_table),
+        "matches": qn(Match._meta.db_table),
+        "count": qn("count"),
+        "join": "GROUP_CONCAT" if connection.vendor == "sqlite" else "STRING_AGG",
+    }
+    out: dict[str, Any] = {
+        "snap_status": F(f"{prefix}status"),
+        "snap_group": F(f"{prefix}group_id"),
+        "snap_matches": F(f"{prefix}matches"),
+        "snap_min": F(f"{prefix}min_matches"),
+        "snap_accept": F(f"{prefix}accept_confidence"),
+    }
+    for key, template in _SNAPSHOT_SQL.items():
+        out[key] = RawSQL(template.format(**names), (), output_field=TextField())  # noqa: S611
+    if _cap() is not None and player_id is not None:
+        out["snap_player"] = RawSQL(  # noqa: S611
+            _PLAYER_SQL.format(**names), (player_id,), output_field=IntegerField()
+        )
+    return out
+
+
+def _split(text: str | None) -> Iterable[list[str]]:
+    return (item.split(":", 1) for item in (text or "").split(",") if item)
+
+
+def label_snapshot_from(row: Any, pk: int) -> LabelSnapshot:
+    """The snapshot of label ``pk`` from a row (dict or object) annotated as above."""
+    get: Callable[[str], Any] = row.get if isinstance(row, dict) else lambda k: getattr(row, k)
+    hints = get("snap_hints") or ""
+    return LabelSnapshot(
+        pk=pk,
+        group_id=get("snap_group"),
+        status=get("snap_status"),
+        matches=get("snap_matches"),
+        min_matches=get("snap_min"),
+        accept_confidence=Decimal(get("snap_accept")),
+        counts={int(a): int(n) for a, n in _split(get("snap_counts"))},
+        names={int(a): name for a, name in _split(get("snap_names"))},
+        hints=frozenset(int(h) for h in hints.split(",") if h),
+        player_matches=int(get("snap_player") or 0) if _cap() is not None else 0,
+    )
+
+
+def label_snapshots(label_ids: Iterable[int], *, player_id: int | None = None) -> dict:
+    """Snapshots of the given labels in one query (``{id: LabelSnapshot}``)."""
+    annotations = label_snapshot_annotations(player_id=player_id)
+    rows = (
+        Label.objects.filter(pk__in=list(label_ids))
+        .order_by()
+        .annotate(**annotations)
+        .values("pk", *annotations)
+    )
+    return {row["pk"]: label_snapshot_from(row, row["pk"]) for row in rows}
+
+
+@dataclass
+class _Plan:
+    reasons: list[str]
+    counts: dict[int, int]
+    accepted: bool = False
+    winner: int | None = None
+    confidence: float = 0.0
+
+    @property
+    def recorded(self) -> int:
+        return self.reasons.count(RECORDED)
+
+
+def _plan(snap: LabelSnapshot, claims: Sequence[MatchClaim], cap: int | None) -> _Plan:
+    """Decide each claim in order, as :func:`match_record` would one after the other."""
+    for claim in claims:
+        if claim.attribute_id not in snap.names:
+            raise ValidationError({"attribute": ["The attribute is not of the label's group."]})
+    counts = dict(snap.counts)
+    plan = _Plan(reasons=[], counts=counts)
+    if snap.status != Label.Status.REQUEST:
+        plan.reasons = [CLOSED] * len(claims)
+        return plan
+    mine = snap.player_matches
+    for claim in claims:
+        if plan.accepted:
+            plan.reasons.append(CLOSED)
+        elif snap.hints and claim.attribute_id not in snap.hints:
+            plan.reasons.append(NOT_PERMITTED)
+        elif cap is not None and mine >= cap:
+            plan.reasons.append(CAPPED)
+        else:
+            plan.reasons.append(RECORDED)
+            counts[claim.attribute_id] = counts.get(claim.attribute_id, 0) + 1
+            mine += 1
+            by_name = {snap.names[a]: n for a, n in counts.items() if n}
+            plan.accepted = acceptance(by_name, snap.min_matches, snap.accept_confidence)
+    if plan.recorded:
+        by_name = {snap.names[a]: n for a, n in counts.items() if n}
+        result = majority(by_name)
+        ids = {name: a for a, name in snap.names.items()}
+        plan.winner = ids[result.winner] if result.winner is not None else None
+        plan.confidence = result.confidence
+    return plan
+
+
+def _label_fields(plan: _Plan, now: datetime) -> dict[str, Any]:
+    fields: dict[str, Any] = {
+        "matches": sum(plan.counts.values()),
+        "confidence": plan.confidence,
+        "attribute_id": plan.winner,
+        "updated_at": now,
+    }
+    if plan.accepted:
+        fields.update(status=Label.Status.ACCEPTED, accepted_at=now)
+    return fields
+
+
+def update_returning(queryset, values: dict[str, Any], returning: Sequence[str]) -> tuple | None:
+    """``queryset.update(**values)`` returning ``returning`` of the (one) row it changed.
+
+    One ``UPDATE … RETURNING`` on PostgreSQL and SQLite (the statement is Django's own,
+    compiled from ``values``); other databases update, then read. ``None``: no row.
+    """
+    connection = connections[queryset.db]
+    if connection.vendor not in {"postgresql", "sqlite"}:
+        if not queryset.update(**values):
+            return None
+        return queryset.values_list(*returning).first()
+    query = queryset.query.chain(sql.UpdateQuery)
+    query.add_update_values(values)
+    text, params = query.get_compiler(queryset.db).as_sql()
+    meta = queryset.model._meta
+    columns = ", ".join(connection.ops.quote_name(meta.get_field(f).column) for f in returning)
+    with connection.cursor() as cursor:
+        cursor.execute(f"{text} RETURNING {columns}", params)
+        return cursor.fetchone()
+
+
+def _label_write(
+    snap: LabelSnapshot,
+    plan: _Plan,
+    claims: Sequence[MatchClaim],
+    cap: int | None,
+    player_id: int,
+    now: datetime,
+) -> tuple[LabelSnapshot, _Plan]:
+    """Write a label's new matches; return the snapshot and plan that were applied.
+
+    One ``UPDATE`` takes the label's row lock, adds the matches and, if the label still
+    has the snapshot's number of matches (nothing was counted on it since), sets the
+    plan's majority and acceptance. If the label was closed meanwhile nothing is written
+    and every claim is ``closed``. If it was counted on, it is read again under the lock
+    and recomputed (two more statements).
+    """
+    fresh = Q(matches=snap.matches)
+
+    def if_fresh(value: Any, column: str) -> Case:
+        field = Label._meta.get_field(column)
+        return Case(When(fresh, then=Value(value)), default=F(column), output_field=field)
+
+    values: dict[str, Any] = {
+        "matches": F("matches") + plan.recorded,
+        "confidence": if_fresh(plan.confidence, "confidence"),
+        "attribute_id": if_fresh(plan.winner, "attribute_id"),
+        "updated_at": now,
+    }
+    if plan.accepted:
+        values["status"] = if_fresh(Label.Status.ACCEPTED, "status")
+        values["accepted_at"] = if_fresh(now, "accepted_at")
+    open_label = Label.objects.filter(pk=snap.pk, status=Label.Status.REQUEST)
+    row = update_returning(open_label, values, ["matches"])
+    if row is None:  # accepted or withdrawn since the snapshot: closed, nothing counted
+        return snap, _Plan(reasons=[CLOSED] * len(claims), counts=snap.counts)
+    if row[0] - plan.recorded == snap.matches:
+        return snap, plan
+    # counted on since the snapshot: the row is locked now, so this read is current
+    # (its counts do not hold this batch yet; its matches do)
+    snap = label_snapshots([snap.pk], player_id=player_id)[snap.pk]
+    snap.matches = sum(snap.counts.values())
+    plan = _plan(snap, claims, cap)
+    Label.objects.filter(pk=snap.pk).update(**_label_fields(plan, now))
+    return snap, plan
+
+
+def _counts_add(bumps: Mapping[tuple[int, int], int]) -> None:
+    """Add ``n`` to the count of each ``(label, attribute)`` in one upsert statement."""
+    meta = LabelAttributeCount._meta
+    db = router.db_for_write(LabelAttributeCount)
+    qn = connections[db].ops.quote_name
+    table = qn(meta.db_table)
+    label, attribute, count = (
+        qn(meta.get_field(f).column) for f in ("label", "attribute", "count")
+    )
+    rows = sorted(bumps.items())  # one order for every writer: no deadlock between upserts
+    values = ", ".join(["(%s, %s, %s)"] * len(rows))
+    params = [p for (label_id, attribute_id), n in rows for p in (label_id, attribute_id, n)]
+    # quoted names from the model's _meta; every value is a parameter
+    conflict = f"ON CONFLICT ({label}, {attribute}) DO UPDATE SET {count} = {table}.{count}"
+    sql = f"INSERT INTO {table} ({label}, {attribute}, {count}) VALUES {values} "  # noqa: S608
+    sql += f"{conflict} + EXCLUDED.{count}"
+    with connections[db].cursor() as cursor:
+        cursor.execute(sql, params)
+
+
+def matches_preview(claims: Sequence[MatchClaim], snapshots: Mapping[int, LabelSnapshot]) -> int:
+    """How many of ``claims`` :func:`matches_record` will record if the snapshots are
+    current and the keys new (no query; a caller that must write the number before the
+    labels are locked corrects it afterwards in the rare case they were not)."""
+    cap = _cap()
+    by_label: dict[int, list[MatchClaim]] = {}
+    for claim in claims:
+        by_label.setdefault(int(claim.label_id), []).append(claim)
+    total = 0
+    for label_id, mine in by_label.items():
+        snap = snapshots.get(label_id)
+        if snap is not None:
+            total += _plan(snap, mine, cap).recorded
+    return total
+
+
+def matches_record(
+    *,
+    player,
+    game_session: SessionLike,
+    claims: Sequence[MatchClaim],
+    snapshots: Mapping[int, LabelSnapshot] | None = None,
+    keys_are_new: bool = False,
+    now: datetime | None = None,
+) -> MatchesOutcome:
+    """Record a batch of matches with :func:`match_record`'s semantics, in few statements.
+
+    Parameters
+    ----------
+    player : User
+        The session's player.
+    game_session : a game session (``pk``, ``attribute_group_id``, ``player_id``)
+        The session every claim was played in; its group must be each label's.
+    claims : sequence of MatchClaim
+        The matches, in the order they were played (a per-player cap and an acceptance
+        take effect from the claim that reaches them on).
+    snapshots : mapping of label id to LabelSnapshot, optional
+        The labels as the caller read them (:func:`label_snapshot_annotations` in its
+        own query, without locks); read here in one query when left out. A stale
+        snapshot is detected and that label is re-read under its lock.
+    keys_are_new : bool, default False
+        The caller guarantees that no claim's key was recorded for the session before
+        and that no other transaction records for this session meanwhile (the game:
+        keys of the actions past the verified ones, under the session's row lock).
+        Otherwise one query looks the keys up first; a resubmitted key is a
+        ``duplicate`` and changes nothing.
+    now : datetime, optional
+
+    Returns
+    -------
+    MatchesOutcome
+
+    Raises
+    ------
+    ValidationError
+        An attribute, the session or the player does not fit a label (nothing written).
+
+    Notes
+    -----
+    Statements: the snapshot read (unless given), the duplicate look-up (unless
+    ``keys_are_new``), one conditional ``UPDATE`` per label that gets a new match, one
+    ``INSERT`` of the matches and one upsert of the counts. Labels are locked by their
+    ``UPDATE``, in ascending id order, before any count row (the order of
+    :func:`match_record`); an ``label.accepted`` delivery is created once per accepted
+    label, after its counts are written.
+    """
+    now = now or timezone.now()
+    cap = _cap()
+    if game_session.player_id != player.pk:
+        raise ValidationError({"player": ["The session belongs to another player."]})
+    seen: set[str] = set()
+    duplicate_claims: set[int] = set()
+    for i, claim in enumerate(claims):
+        if not claim.dedupe_key or len(claim.dedupe_key) > 64:
+            raise ValidationError({"dedupe_key": ["Give 1 to 64 characters."]})
+        if claim.dedupe_key in seen:
+            duplicate_claims.add(i)
+        seen.add(claim.dedupe_key)
+    outcome = MatchesOutcome()
+    if not claims:
+        return outcome
+    if not keys_are_new:
+        recorded_before = set(
+            Match.objects.filter(session_ref=game_session.pk, dedupe_key__in=seen).values_list(
+                "dedupe_key", flat=True
+            )
+        )
+        duplicate_claims |= {i for i, c in enumerate(claims) if c.dedupe_key in recorded_before}
+    by_label: dict[int, list[int]] = {}
+    for i, claim in enumerate(claims):
+        if i not in duplicate_claims:
+            by_label.setdefault(int(claim.label_id), []).append(i)
+    snaps = dict(snapshots or {})
+    missing = [pk for pk in by_label if pk not in snaps]
+    if missing:
+        snaps.update(label_snapshots(missing, player_id=player.pk))
+    plans: dict[int, _Plan] = {}
+    for label_id, indices in by_label.items():  # every check before the first write
+        snap = snaps.get(label_id)
+        if snap is None:
+            raise Label.DoesNotExist(f"No label {label_id}.")
+        if snap.group_id != game_session.attribute_group_id:
+            raise ValidationError({"game_session": ["The session plays another attribute group."]})
+        plans[label_id] = _plan(snap, [claims[i] for i in indices], cap)
+    reasons = [DUPLICATE] * len(claims)
+    new: list[Match] = []
+    bumps: dict[tuple[int, int], int] = {}
+    with transaction.atomic(savepoint=False):
+        for label_id in sorted(by_label):  # lock order: ascending label ids
+            snap, plan = snaps[label_id], plans[label_id]
+            mine = [claims[i] for i in by_label[label_id]]
+            if plan.recorded:
+                snap, plan = _label_write(snap, plan, mine, cap, player.pk, now)
+            for i, reason in zip(by_label[label_id], plan.reasons, strict=True):
+                reasons[i] = reason
+                if reason == RECORDED:
+                    claim = claims[i]
+                    new.append(
+                        Match(
+                            label_id=label_id,
+                            attribute_id=claim.attribute_id,
+                            player_id=player.pk,
+                            session_ref=game_session.pk,
+                            dedupe_key=claim.dedupe_key,
+                            created_at=now,
+                        )
+                    )
+                    key = (label_id, claim.attribute_id)
+                    bumps[key] = bumps.get(key, 0) + 1
+            if plan.accepted:
+                outcome.accepted.append(label_id)
+        if new:
+            Match.objects.bulk_create(new)
+            _counts_add(bumps)
+        for label_id in outcome.accepted:
+            label = Label.objects.select_related("owner", "group", "attribute").get(pk=label_id)
+            delivery_for_acceptance(label=label)
+    outcome.outcomes = [ClaimOutcome(c, r) for c, r in zip(claims, reasons, strict=True)]
+    return outcome
