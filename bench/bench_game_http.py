@@ -2,7 +2,7 @@
 authenticated endpoint (``GET /api/v1/me/``) on the same server in the same run (not a test).
 
     python bench/bench_game_http.py [--requests 240] [--threads 4] [--batch 6] [--workers 2]
-                                    [--no-matches]
+                                    [--no-matches] [--async-commit]
 
 It creates a scratch PostgreSQL database (``BENCH_POSTGRES_URL``, default
 ``postgres://postgres@127.0.0.1:5432/postgres``, names the server to connect to), migrates
@@ -23,6 +23,11 @@ workers, DEBUG off, API throttles raised so they do not cap either side) and, wi
 
 It prints both rates, the ratio and median latencies, then stops gunicorn and drops the
 database. Without a reachable PostgreSQL it says so and exits 0.
+
+A verified batch is one write transaction, so its commit waits for the WAL to reach the
+disk (``GET /api/v1/me/`` writes nothing). ``--async-commit`` sets
+``synchronous_commit = off`` on the scratch database to show how much of the gap that
+wait is on this machine (an experiment only: the platform commits synchronously).
 """
 
 from __future__ import annotations
@@ -233,6 +238,11 @@ def main() -> int:
     parser.add_argument(
         "--no-matches", action="store_true", help="the bots never chain an unknown tile"
     )
+    parser.add_argument(
+        "--async-commit",
+        action="store_true",
+        help="synchronous_commit = off on the scratch database (how much is the WAL flush)",
+    )
     args = parser.parse_args()
     if shutil.which("gunicorn") is None and not (Path(sys.executable).parent / "gunicorn").exists():
         print("gunicorn is not installed; skipped.")
@@ -245,6 +255,8 @@ def main() -> int:
         return 0
     name = f"bench_game_{secrets.token_hex(4)}"
     admin.execute(f'CREATE DATABASE "{name}"')
+    if args.async_commit:
+        admin.execute(f'ALTER DATABASE "{name}" SET synchronous_commit TO off')
     media = tempfile.mkdtemp(prefix="bench-game-media-")
     env = dict(os.environ)
     env.update(
@@ -355,6 +367,7 @@ def main() -> int:
         print(
             f"gunicorn {args.workers} workers, {args.threads} client threads, "
             f"{args.requests} requests per endpoint"
+            + (", synchronous_commit off" if args.async_commit else "")
         )
         print(
             f"GET  /api/v1/me/                    {me_rate:8.1f} req/s  "

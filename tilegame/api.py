@@ -40,6 +40,7 @@ from tilegame.serializers import (
 
 
 def _moves_result(outcome: services.MovesOutcome) -> dict:
+    """The answer to a move submission, as :class:`MovesResultSerializer` describes it."""
     play = outcome.play
     stats = outcome.stats or selectors.player_stats(outcome.session.player)
     events: list[str] = []
@@ -156,7 +157,9 @@ class GameSessionViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, views
             actions=data["actions"],
             digest=data["digest"],
         )  # a refusal is raised and answered by the exception handler (409/422/429)
-        return Response(MovesResultSerializer(_moves_result(outcome)).data)
+        # already plain JSON values in MovesResultSerializer's shape (a test compares the
+        # two); re-serialising them cost as much as recording a batch
+        return Response(_moves_result(outcome))
 
 
 class LeaderboardView(generics.ListAPIView):

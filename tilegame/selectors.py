@@ -12,15 +12,16 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from django.db import connections, router
 from django.db.models import F, Q, QuerySet, Window
 from django.db.models.functions import RowNumber
 
-from crowdplatform.labels.models import AttributeGroup
+from crowdplatform.labels.models import AttributeGroup, Label
 from crowdplatform.labels.selectors import playable_attributes
 from crowdplatform.labels.services.matches import (
     LabelSnapshot,
-    label_snapshot_annotations,
     label_snapshot_from,
+    label_snapshot_sql,
 )
 from tilegame import conf, engine
 from tilegame.atlas import Atlas
@@ -61,36 +62,90 @@ class MovesSnapshot:
     labels: dict[int, LabelSnapshot]
 
 
+_MOVES_SQL = (
+    "SELECT {session}, t.{index} AS tile_index, t.kind AS tile_kind, "
+    "t.label_id AS tile_label, t.attribute_id AS tile_attribute, {snapshot} "
+    "FROM {sessions} s "
+    "LEFT JOIN {tiles} t ON t.session_id = s.id AND t.kind <> %s "
+    "LEFT JOIN {labels} l ON l.id = t.label_id "
+    "WHERE s.id = %s AND s.player_id = %s ORDER BY t.{index}{lock}"
+)
+
+
+def _converters(model, connection) -> list[tuple[Any, list]]:
+    """Per concrete field of ``model``: (column expression, the converters Django applies)."""
+    table = model._meta.db_table
+    out = []
+    for f in model._meta.concrete_fields:
+        col = f.get_col(table)
+        out.append((col, connection.ops.get_db_converters(col) + col.get_db_converters(connection)))
+    return out
+
+
+def _from_row(model, connection, converters, values: list[Any]):
+    row = []
+    for value, (col, funcs) in zip(values, converters, strict=True):
+        for func in funcs:
+            value = func(value, col, connection)
+        row.append(value)
+    return model.from_db(connection.alias, [f.attname for f in model._meta.concrete_fields], row)
+
+
 def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSnapshot | None:
     """The player's session for a move submission, read in one query (``None``: not theirs).
 
-    Without ``lock`` nothing is locked (the submission's conditional update checks that
-    the session did not move on meanwhile); with ``lock`` the session row is locked
-    (``FOR UPDATE``; call it inside a transaction).
+    One statement reads the session, its unknown and honeypot tiles and the label
+    snapshots behind the unknown tiles (written as SQL: this is the hot path of the game,
+    and building it with the ORM cost more than running it). Without ``lock`` nothing is
+    locked (the submission's conditional update checks that the session did not move on
+    meanwhile); with ``lock`` the session row is locked (``FOR UPDATE``; call it inside
+    a transaction).
     """
-    rows = (
-        SessionTile.objects.filter(session_id=session_id, session__player=player)
-        .exclude(kind=SessionTile.Kind.KNOWN)
-        .select_related("session")
-        .annotate(**label_snapshot_annotations(SessionTile, "label", player_id=player.pk))
-        .order_by("index")
+    connection = connections[router.db_for_read(GameSession)]
+    qn = connection.ops.quote_name
+    fields = GameSession._meta.concrete_fields
+    snap_columns, snap_params = label_snapshot_sql(
+        connection, "l", "t.label_id", player_id=player.pk
     )
-    if lock:
-        rows = rows.select_for_update(of=("session",))
-    tiles = list(rows)
-    if tiles:
-        session = tiles[0].session
-    else:  # a tile set of known tiles only
-        query = GameSession.objects.filter(pk=session_id, player=player)
-        session = (query.select_for_update() if lock else query).first()
-        if session is None:
-            return None
-    labels = {
-        t.label_id: label_snapshot_from(t, t.label_id)
-        for t in tiles
-        if t.kind == SessionTile.Kind.UNKNOWN
-    }
-    return MovesSnapshot(session=session, tiles={t.index: t for t in tiles}, labels=labels)
+    session_columns = ", ".join(f"s.{qn(f.column)}" for f in fields)
+    lock_clause = (
+        " FOR UPDATE OF s" if lock and connection.features.has_select_for_update_of else ""
+    )
+    query = _MOVES_SQL.format(  # noqa: S608 (names quoted from _meta; values are parameters)
+        session=session_columns,
+        index=qn("index"),
+        snapshot=snap_columns,
+        sessions=qn(GameSession._meta.db_table),
+        tiles=qn(SessionTile._meta.db_table),
+        labels=qn(Label._meta.db_table),
+        lock=lock_clause,
+    )
+    params = [*snap_params, SessionTile.Kind.KNOWN, session_id, player.pk]
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        names = [c[0] for c in cursor.description]
+        rows = cursor.fetchall()
+    if not rows:
+        return None
+    n = len(fields)
+    session = _from_row(GameSession, connection, _converters(GameSession, connection), rows[0][:n])
+    tiles: dict[int, SessionTile] = {}
+    labels: dict[int, LabelSnapshot] = {}
+    for values in rows:
+        row = dict(zip(names[n:], values[n:], strict=True))
+        if row["tile_index"] is None:  # a tile set of known tiles only
+            continue
+        tile = SessionTile(
+            session_id=session.pk,
+            index=row["tile_index"],
+            kind=row["tile_kind"],
+            label_id=row["tile_label"],
+            attribute_id=row["tile_attribute"],
+        )
+        tiles[tile.index] = tile
+        if tile.kind == SessionTile.Kind.UNKNOWN:
+            labels[tile.label_id] = label_snapshot_from(row, tile.label_id)
+    return MovesSnapshot(session=session, tiles=tiles, labels=labels)
 
 
 def session_tiles_public(

@@ -60,9 +60,8 @@ from datetime import datetime
 from random import Random, SystemRandom
 from typing import Any
 
-from django.db import transaction
-from django.db.models import ExpressionWrapper, F, FloatField, Value
-from django.db.models.functions import Greatest
+from django.db import connections, router, transaction
+from django.db.models import F
 from django.utils import timezone
 
 from crowdplatform.core.errors import Conflict, InvalidInput, NotFound, RateLimited, Unprocessable
@@ -76,7 +75,6 @@ from crowdplatform.labels.services.matches import (
     MatchClaim,
     matches_preview,
     matches_record,
-    update_returning,
 )
 from tilegame import conf, engine
 from tilegame.atlas import atlas_build
@@ -386,32 +384,86 @@ def _claims(
     return claims, honeypots
 
 
+# The hot path of the game writes with SQL built once from the models' _meta (building
+# the same statements with the ORM on every batch cost more than running them).
+_STATS_SQL = (
+    "UPDATE {table} SET xp = xp + %s, "
+    "level = CASE WHEN level > %s THEN level ELSE %s END, "
+    "total_score = CASE WHEN total_score + %s > 0 THEN total_score + %s ELSE 0 END, "
+    "best_score = CASE WHEN best_score > %s THEN best_score ELSE %s END, "
+    "matches = matches + %s, honeypot_seen = honeypot_seen + %s, "
+    "honeypot_correct = honeypot_correct + %s, {reliability}updated_at = %s "
+    "WHERE player_id = %s RETURNING xp, level"
+)
+# (correct + 1) / (seen + 2), from the row's values before this update
+_RELIABILITY_SQL = "reliability = (honeypot_correct + %s) / (honeypot_seen + %s), "
+
+
+def _write_connection(model):
+    return connections[router.db_for_write(model)]
+
+
+def _sql_update(model, values: dict[str, Any], where: dict[str, Any]) -> int:
+    """``UPDATE`` of ``model`` setting ``values`` where every ``where`` field equals its
+    value; return the number of rows changed."""
+    connection = _write_connection(model)
+    qn, meta = connection.ops.quote_name, model._meta
+    sets, params = [], []
+    for name, value in values.items():
+        f = meta.get_field(name)
+        sets.append(f"{qn(f.column)} = %s")
+        params.append(f.get_db_prep_save(value, connection))
+    conditions = []
+    for name, value in where.items():
+        f = meta.get_field(name)
+        conditions.append(f"{qn(f.column)} = %s")
+        params.append(f.get_db_prep_value(value, connection, prepared=False))
+    query = "UPDATE {} SET {} WHERE {}".format(  # noqa: S608 (quoted names; values as parameters)
+        qn(meta.db_table), ", ".join(sets), " AND ".join(conditions)
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        return cursor.rowcount
+
+
+def _sql_insert(model, values: dict[str, Any]) -> None:
+    """``INSERT`` one row of ``model`` (fields by name, foreign keys as ids)."""
+    connection = _write_connection(model)
+    qn, meta = connection.ops.quote_name, model._meta
+    fields = [meta.get_field(name) for name in values]
+    params = [
+        f.get_db_prep_save(v, connection) for f, v in zip(fields, values.values(), strict=True)
+    ]
+    query = "INSERT INTO {} ({}) VALUES ({})".format(  # noqa: S608 (as above)
+        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join(["%s"] * len(fields))
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+
+
 def _stats_add(
     player, *, xp: int, reached: int, score: int, best: int, matches: int, seen: int, right: int
 ) -> PlayerStats:
     """Add a batch to the player's statistics in one ``UPDATE … SET x = x + …``."""
-    now = timezone.now()
-    values: dict[str, Any] = {
-        "xp": F("xp") + xp,
-        "level": Greatest(F("level"), Value(reached)),
-        "total_score": Greatest(F("total_score") + Value(score), Value(0)),
-        "best_score": Greatest(F("best_score"), Value(best)),
-        "matches": F("matches") + matches,
-        "honeypot_seen": F("honeypot_seen") + seen,
-        "honeypot_correct": F("honeypot_correct") + right,
-        "updated_at": now,
-    }
-    if seen:  # (correct + 1) / (seen + 2), from the row's values before this update
-        values["reliability"] = ExpressionWrapper(
-            (F("honeypot_correct") + Value(right + 1.0)) / (F("honeypot_seen") + Value(seen + 2.0)),
-            output_field=FloatField(),
-        )
-    fields = ["xp", "level"]
-    row = update_returning(PlayerStats.objects.filter(player_id=player.pk), values, fields)
-    if row is None:  # no statistics row yet (sessions made outside game_session_create)
+    connection = _write_connection(PlayerStats)
+    now = PlayerStats._meta.get_field("updated_at").get_db_prep_save(timezone.now(), connection)
+    reliability = _RELIABILITY_SQL if seen else ""
+    query = _STATS_SQL.format(  # noqa: S608 (a quoted table name; values as parameters)
+        table=connection.ops.quote_name(PlayerStats._meta.db_table), reliability=reliability
+    )
+    params: list[Any] = [xp, reached, reached, score, score, best, best, matches, seen, right]
+    if seen:
+        params += [right + 1.0, seen + 2.0]
+    params += [now, player.pk]
+    for _ in range(2):
+        with connection.cursor() as cursor:
+            cursor.execute(query, params)
+            row = cursor.fetchone()
+        if row is not None:
+            return PlayerStats(player_id=player.pk, xp=row[0], level=row[1])
+        # no statistics row yet (a session made outside game_session_create)
         PlayerStats.objects.get_or_create(player_id=player.pk)
-        row = update_returning(PlayerStats.objects.filter(player_id=player.pk), values, fields)
-    return PlayerStats(player_id=player.pk, xp=row[0], level=row[1])
+    raise RuntimeError("no statistics row")
 
 
 def _apply(
@@ -459,13 +511,13 @@ def _apply(
             finished_at=now,
             status=GameSession.Status.FINISHED,
         )
-    moved = GameSession.objects.filter(
-        pk=session.pk,
-        status=GameSession.Status.ACTIVE,
-        actions_verified=start,
-        digest=session.digest,
-    ).update(**fields)
-    if not moved:
+    where = {
+        "id": session.pk,
+        "status": GameSession.Status.ACTIVE,
+        "actions_verified": start,
+        "digest": session.digest,
+    }
+    if not _sql_update(GameSession, fields, where):
         return None
     for name, value in fields.items():
         setattr(session, name, value)
@@ -489,15 +541,19 @@ def _apply(
     if honeypots:
         HoneypotResult.objects.bulk_create(honeypots)
     honey_right = sum(1 for h in honeypots if h.correct)
-    MoveBatch.objects.create(
-        session=session,
-        start=start,
-        end=start + len(tail),
-        actions=tail,
-        digest=new_digest,
-        points=state.total - before_total,
-        matches=sum(1 for r in results if r["match"]),
-        recorded=recorded,
+    _sql_insert(
+        MoveBatch,
+        {
+            "session": session.pk,
+            "start": start,
+            "end": start + len(tail),
+            "actions": tail,
+            "digest": new_digest,
+            "points": state.total - before_total,
+            "matches": sum(1 for r in results if r["match"]),
+            "recorded": recorded,
+            "created_at": now,
+        },
     )
     stats = _stats_add(
         player,

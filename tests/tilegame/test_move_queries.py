@@ -107,3 +107,18 @@ def test_through_the_api_a_batch_adds_only_what_get_me_costs(worker_client, work
         < len(_split(api)[0])
         <= len(_split(service)[0]) + len(_split(me)[0])
     )
+
+
+def test_the_moves_answer_is_what_its_serializer_describes(worker_client, worker, group):
+    from tilegame.api import _moves_result
+    from tilegame.serializers import MovesResultSerializer
+
+    trained(worker, level=3)
+    player = Player.start(worker_client)
+    while player.state.phase == engine.PLAYING:  # up to a cleared level: every field set
+        player.play_known(1)
+    outcome = services.game_moves_submit(session_id=player.id, player=worker, **player.body())
+    answer = _moves_result(outcome)
+    assert answer == MovesResultSerializer(answer).data
+    assert set(answer) == set(MovesResultSerializer().fields)
+    assert answer["xp_gained"] > 0 and "level_cleared" in answer["events"]

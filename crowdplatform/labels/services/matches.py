@@ -29,7 +29,7 @@ label id order, so that two transactions never wait on each other's locks (deadl
 :func:`matches_record` records a whole batch (the game's verified moves) with the same
 semantics in a constant number of statements: one unlocked read of every label's state
 (:func:`label_snapshots`, or the caller's own query through
-:func:`label_snapshot_annotations`), one conditional ``UPDATE`` per label that gets new
+:func:`label_snapshot_sql`), one conditional ``UPDATE`` per label that gets new
 matches (it takes the label's row lock, in ascending id order, and only succeeds when the
 label is still what the snapshot saw; otherwise that label is locked, re-read and
 recomputed), one ``INSERT`` of the new matches and one ``INSERT … ON CONFLICT DO UPDATE``
@@ -38,7 +38,7 @@ that adds them to the per-attribute counts.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from decimal import Decimal
@@ -47,8 +47,7 @@ from typing import Any, Protocol
 from django.conf import settings
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, connections, router, transaction
-from django.db.models import Case, F, IntegerField, Q, TextField, Value, When, sql
-from django.db.models.expressions import RawSQL
+from django.db.models import Case, F, Q, Value, When, sql
 from django.utils import timezone
 
 from crowdplatform.labels.events import delivery_for_acceptance
@@ -265,16 +264,22 @@ class MatchesOutcome:
         return sum(1 for o in self.outcomes if o.recorded)
 
 
-# Correlated sub-selects of a label snapshot (names quoted from the models' _meta). An
-# aggregate over no rows is NULL, read as empty.
+# The columns of a label snapshot, for the label table under alias {l}, its id as
+# {label}; quoted names from the models' _meta. Per-label lists are comma-joined text
+# from correlated sub-selects (an aggregate over no rows is NULL, read as empty).
 _SNAPSHOT_SQL = {
+    "snap_status": "{l}.status",
+    "snap_group": "{l}.group_id",
+    "snap_matches": "{l}.matches",
+    "snap_min": "{l}.min_matches",
+    "snap_accept": "{l}.accept_confidence",
     "snap_counts": (
         "(SELECT {join}(CAST(c.attribute_id AS TEXT) || ':' || CAST(c.{count} AS TEXT), ',')"
         " FROM {counts} c WHERE c.label_id = {label} AND c.{count} > 0)"
     ),
     "snap_names": (
         "(SELECT {join}(CAST(a.id AS TEXT) || ':' || a.name, ',')"
-        " FROM {attributes} a WHERE a.group_id = {group})"
+        " FROM {attributes} a WHERE a.group_id = {l}.group_id)"
     ),
     "snap_hints": (
         "(SELECT {join}(CAST(h.attribute_id AS TEXT), ',')"
@@ -284,41 +289,32 @@ _SNAPSHOT_SQL = {
 _PLAYER_SQL = "(SELECT COUNT(*) FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
 
 
-def label_snapshot_annotations(
-    model: type | None = None, fk: str = "label", *, player_id: int | None = None
-) -> dict:
-    """Annotations that read a :class:`LabelSnapshot` in the caller's own query.
+def label_snapshot_sql(
+    connection, alias: str, label_ref: str, *, player_id: int | None = None
+) -> tuple[str, list[Any]]:
+    """The select-list of a :class:`LabelSnapshot`, for the caller's own query.
 
     Parameters
     ----------
-    model : model class, optional
-        The model of the annotated queryset, with a foreign key ``fk`` to the label
-        (e.g. the game's session tiles); ``None`` for a queryset of labels.
-    fk : str, default "label"
-        That foreign key's name.
+    connection : Django database connection
+    alias : str
+        The alias of the label table in the caller's ``FROM`` (e.g. ``l``).
+    label_ref : str
+        The SQL of the label's id there (e.g. ``t.label_id``).
     player_id : int, optional
         The player whose matches count against ``LABELS_MAX_MATCHES_PER_PLAYER``.
 
     Returns
     -------
-    dict
-        ``annotate(**...)`` keyword arguments; read the rows back with
-        :func:`label_snapshot_from`. Each is one value per row (no join multiplies rows);
-        the per-label lists (counts, the group's attribute names, hints) come as
-        comma-joined text from correlated sub-selects, written as SQL so that building
-        the query costs next to nothing on the hot path.
+    sql : str
+        ``expr AS snap_…, …``; read the row back with :func:`label_snapshot_from`. No
+        join multiplies rows.
+    params : list
     """
-    connection = connections[router.db_for_read(Label)]
     qn = connection.ops.quote_name
-    labels = qn(Label._meta.db_table)
-    if model is None:
-        prefix, label_ref = "", f"{labels}.{qn('id')}"
-    else:
-        column = model._meta.get_field(fk).column
-        prefix, label_ref = f"{fk}__", f"{qn(model._meta.db_table)}.{qn(column)}"
     names = {
+        "l": alias,
         "label": label_ref,
-        "group": f"{labels}.{qn('group_id')}",  # joined by F("…group_id") below
         "counts": qn(LabelAttributeCount._meta.db_table),
         "attributes": qn(Attribute._meta.db_table),
         "hints": qn(Label.hints.through._meta.db_table),
@@ -326,54 +322,51 @@ def label_snapshot_annotations(
         "count": qn("count"),
         "join": "GROUP_CONCAT" if connection.vendor == "sqlite" else "STRING_AGG",
     }
-    out: dict[str, Any] = {
-        "snap_status": F(f"{prefix}status"),
-        "snap_group": F(f"{prefix}group_id"),
-        "snap_matches": F(f"{prefix}matches"),
-        "snap_min": F(f"{prefix}min_matches"),
-        "snap_accept": F(f"{prefix}accept_confidence"),
-    }
-    for key, template in _SNAPSHOT_SQL.items():
-        out[key] = RawSQL(template.format(**names), (), output_field=TextField())  # noqa: S611
+    columns = [f"{sql.format(**names)} AS {key}" for key, sql in _SNAPSHOT_SQL.items()]
+    params: list[Any] = []
     if _cap() is not None and player_id is not None:
-        out["snap_player"] = RawSQL(  # noqa: S611
-            _PLAYER_SQL.format(**names), (player_id,), output_field=IntegerField()
-        )
-    return out
+        columns.append(f"{_PLAYER_SQL.format(**names)} AS snap_player")
+        params.append(player_id)
+    return ", ".join(columns), params
 
 
 def _split(text: str | None) -> Iterable[list[str]]:
     return (item.split(":", 1) for item in (text or "").split(",") if item)
 
 
-def label_snapshot_from(row: Any, pk: int) -> LabelSnapshot:
-    """The snapshot of label ``pk`` from a row (dict or object) annotated as above."""
-    get: Callable[[str], Any] = row.get if isinstance(row, dict) else lambda k: getattr(row, k)
-    hints = get("snap_hints") or ""
+def label_snapshot_from(row: Mapping[str, Any], pk: int) -> LabelSnapshot:
+    """The snapshot of label ``pk`` from a row read with :func:`label_snapshot_sql`."""
+    accept = row["snap_accept"]
     return LabelSnapshot(
         pk=pk,
-        group_id=get("snap_group"),
-        status=get("snap_status"),
-        matches=get("snap_matches"),
-        min_matches=get("snap_min"),
-        accept_confidence=Decimal(get("snap_accept")),
-        counts={int(a): int(n) for a, n in _split(get("snap_counts"))},
-        names={int(a): name for a, name in _split(get("snap_names"))},
-        hints=frozenset(int(h) for h in hints.split(",") if h),
-        player_matches=int(get("snap_player") or 0) if _cap() is not None else 0,
+        group_id=row["snap_group"],
+        status=row["snap_status"],
+        matches=row["snap_matches"],
+        min_matches=row["snap_min"],
+        # exact: SQLite hands a decimal back as a float, whose repr is the decimal
+        accept_confidence=accept if isinstance(accept, Decimal) else Decimal(repr(accept)),
+        counts={int(a): int(n) for a, n in _split(row["snap_counts"])},
+        names={int(a): name for a, name in _split(row["snap_names"])},
+        hints=frozenset(int(h) for h in (row["snap_hints"] or "").split(",") if h),
+        player_matches=int(row.get("snap_player") or 0),
     )
 
 
 def label_snapshots(label_ids: Iterable[int], *, player_id: int | None = None) -> dict:
     """Snapshots of the given labels in one query (``{id: LabelSnapshot}``)."""
-    annotations = label_snapshot_annotations(player_id=player_id)
-    rows = (
-        Label.objects.filter(pk__in=list(label_ids))
-        .order_by()
-        .annotate(**annotations)
-        .values("pk", *annotations)
-    )
-    return {row["pk"]: label_snapshot_from(row, row["pk"]) for row in rows}
+    ids = sorted({int(pk) for pk in label_ids})
+    if not ids:
+        return {}
+    connection = connections[router.db_for_read(Label)]
+    columns, params = label_snapshot_sql(connection, "l", "l.id", player_id=player_id)
+    table = connection.ops.quote_name(Label._meta.db_table)
+    marks = ", ".join(["%s"] * len(ids))
+    query = f"SELECT l.id, {columns} FROM {table} l WHERE l.id IN ({marks})"  # noqa: S608
+    with connection.cursor() as cursor:
+        cursor.execute(query, [*params, *ids])
+        names = [c[0] for c in cursor.description]
+        rows = [dict(zip(names, r, strict=True)) for r in cursor.fetchall()]
+    return {row["id"]: label_snapshot_from(row, row["id"]) for row in rows}
 
 
 @dataclass
@@ -558,8 +551,8 @@ def matches_record(
         The matches, in the order they were played (a per-player cap and an acceptance
         take effect from the claim that reaches them on).
     snapshots : mapping of label id to LabelSnapshot, optional
-        The labels as the caller read them (:func:`label_snapshot_annotations` in its
-        own query, without locks); read here in one query when left out. A stale
+        The labels as the caller read them (:func:`label_snapshot_sql` in its own
+        query, without locks); read here in one query when left out. A stale
         snapshot is detected and that label is re-read under its lock.
     keys_are_new : bool, default False
         The caller guarantees that no claim's key was recorded for the session before
