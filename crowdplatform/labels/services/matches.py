@@ -47,7 +47,7 @@ from typing import Any, Protocol
 from django.conf import settings
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, connections, router, transaction
-from django.db.models import Case, F, Q, Value, When, sql
+from django.db.models import F
 from django.utils import timezone
 
 from crowdplatform.labels.events import delivery_for_acceptance
@@ -427,25 +427,7 @@ def _label_fields(plan: _Plan, now: datetime) -> dict[str, Any]:
     return fields
 
 
-def update_returning(queryset, values: dict[str, Any], returning: Sequence[str]) -> tuple | None:
-    """``queryset.update(**values)`` returning ``returning`` of the (one) row it changed.
-
-    One ``UPDATE … RETURNING`` on PostgreSQL and SQLite (the statement is Django's own,
-    compiled from ``values``); other databases update, then read. ``None``: no row.
-    """
-    connection = connections[queryset.db]
-    if connection.vendor not in {"postgresql", "sqlite"}:
-        if not queryset.update(**values):
-            return None
-        return queryset.values_list(*returning).first()
-    query = queryset.query.chain(sql.UpdateQuery)
-    query.add_update_values(values)
-    text, params = query.get_compiler(queryset.db).as_sql()
-    meta = queryset.model._meta
-    columns = ", ".join(connection.ops.quote_name(meta.get_field(f).column) for f in returning)
-    with connection.cursor() as cursor:
-        cursor.execute(f"{text} RETURNING {columns}", params)
-        return cursor.fetchone()
+_LABEL_SQL = "UPDATE {table} SET {sets} WHERE id = %s AND status = %s RETURNING matches"
 
 
 def _label_write(
@@ -464,23 +446,25 @@ def _label_write(
     and every claim is ``closed``. If it was counted on, it is read again under the lock
     and recomputed (two more statements).
     """
-    fresh = Q(matches=snap.matches)
-
-    def if_fresh(value: Any, column: str) -> Case:
-        field = Label._meta.get_field(column)
-        return Case(When(fresh, then=Value(value)), default=F(column), output_field=field)
-
-    values: dict[str, Any] = {
-        "matches": F("matches") + plan.recorded,
-        "confidence": if_fresh(plan.confidence, "confidence"),
-        "attribute_id": if_fresh(plan.winner, "attribute_id"),
-        "updated_at": now,
-    }
+    connection = connections[router.db_for_write(Label)]
+    meta = Label._meta
+    at = meta.get_field("updated_at").get_db_prep_save(now, connection)
+    sets = ["matches = matches + %s"]
+    params: list[Any] = [plan.recorded]
+    fresh = {"confidence": plan.confidence, "attribute_id": plan.winner}
     if plan.accepted:
-        values["status"] = if_fresh(Label.Status.ACCEPTED, "status")
-        values["accepted_at"] = if_fresh(now, "accepted_at")
-    open_label = Label.objects.filter(pk=snap.pk, status=Label.Status.REQUEST)
-    row = update_returning(open_label, values, ["matches"])
+        fresh.update(status=Label.Status.ACCEPTED, accepted_at=at)
+    for column, value in fresh.items():  # only if nothing was counted since the snapshot
+        sets.append(f"{column} = CASE WHEN matches = %s THEN %s ELSE {column} END")
+        params += [snap.matches, value]
+    sets.append("updated_at = %s")
+    params += [at, snap.pk, Label.Status.REQUEST]
+    query = _LABEL_SQL.format(  # noqa: S608 (a quoted table name; values as parameters)
+        table=connection.ops.quote_name(meta.db_table), sets=", ".join(sets)
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        row = cursor.fetchone()
     if row is None:  # accepted or withdrawn since the snapshot: closed, nothing counted
         return snap, _Plan(reasons=[CLOSED] * len(claims), counts=snap.counts)
     if row[0] - plan.recorded == snap.matches:
@@ -492,6 +476,25 @@ def _label_write(
     plan = _plan(snap, claims, cap)
     Label.objects.filter(pk=snap.pk).update(**_label_fields(plan, now))
     return snap, plan
+
+
+def _matches_insert(matches: Sequence[Match], now: datetime) -> None:
+    """Insert the new matches in one statement (a reused key raises IntegrityError)."""
+    connection = connections[router.db_for_write(Match)]
+    meta = Match._meta
+    names = ["label", "attribute", "player", "session_ref", "dedupe_key", "created_at"]
+    fields = [meta.get_field(n) for n in names]
+    at = meta.get_field("created_at").get_db_prep_save(now, connection)
+    params: list[Any] = []
+    for m in matches:
+        params += [m.label_id, m.attribute_id, m.player_id, m.session_ref, m.dedupe_key, at]
+    qn = connection.ops.quote_name
+    row = "(" + ", ".join(["%s"] * len(fields)) + ")"
+    query = "INSERT INTO {} ({}) VALUES {}".format(  # noqa: S608 (quoted names; parameters)
+        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join([row] * len(matches))
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
 
 
 def _counts_add(bumps: Mapping[tuple[int, int], int]) -> None:
@@ -646,7 +649,7 @@ def matches_record(
             if plan.accepted:
                 outcome.accepted.append(label_id)
         if new:
-            Match.objects.bulk_create(new)
+            _matches_insert(new, now)
             _counts_add(bumps)
         for label_id in outcome.accepted:
             label = Label.objects.select_related("owner", "group", "attribute").get(pk=label_id)
