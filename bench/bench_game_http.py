@@ -17,7 +17,7 @@ workers, DEBUG off, API throttles raised so they do not cap either side) and, wi
 2. ``POST /api/v1/game/sessions/{id}/moves/`` ``--requests`` times in all, each a batch of
    ``--batch`` new actions played by a bot with ``tilegame.engine`` (as the page does with
    engine.js), with the digest after them. The server replays each batch from its stored
-   state, records matches through ``match_record``, and must accept every one (200,
+   state, records matches through ``matches_record``, and must accept every one (200,
    ``accepted == batch``). Sessions are back-dated an hour so the plausibility limit
    (actions per second since the session began) does not refuse the bot's pace.
 

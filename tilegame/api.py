@@ -39,10 +39,10 @@ from tilegame.serializers import (
 )
 
 
-def _moves_result(outcome: services.MovesOutcome) -> dict:
+def _moves_result(outcome: services.MovesOutcome, player=None) -> dict:
     """The answer to a move submission, as :class:`MovesResultSerializer` describes it."""
     play = outcome.play
-    stats = outcome.stats or selectors.player_stats(outcome.session.player)
+    stats = outcome.stats or selectors.player_stats(player or outcome.session.player)
     events: list[str] = []
     for result in outcome.results:
         events.extend(result["events"])
@@ -159,7 +159,7 @@ class GameSessionViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, views
         )  # a refusal is raised and answered by the exception handler (409/422/429)
         # already plain JSON values in MovesResultSerializer's shape (a test compares the
         # two); re-serialising them cost as much as recording a batch
-        return Response(_moves_result(outcome))
+        return Response(_moves_result(outcome, request.user))
 
 
 class LeaderboardView(generics.ListAPIView):

@@ -72,8 +72,18 @@ _MOVES_SQL = (
 )
 
 
+_CONVERTERS: dict[tuple[str, str], list[tuple[Any, list]]] = {}
+
+
 def _converters(model, connection) -> list[tuple[Any, list]]:
     """Per concrete field of ``model``: (column expression, the converters Django applies)."""
+    key = (model._meta.label, connection.alias)
+    if key not in _CONVERTERS:
+        _CONVERTERS[key] = _field_converters(model, connection)
+    return _CONVERTERS[key]
+
+
+def _field_converters(model, connection) -> list[tuple[Any, list]]:
     table = model._meta.db_table
     out = []
     for f in model._meta.concrete_fields:

@@ -21,8 +21,8 @@ Move submission (:func:`game_moves_submit`), the protocol
     The server keeps per session the last verified state (canonical JSON), the number V
     of verified actions and their digest. The client sends ``{seed, start, actions,
     digest}``: ``start`` is the index of its first action in the session's action log,
-    ``digest`` its state digest after them. Under the session row lock
-    (``select_for_update``):
+    ``digest`` its state digest after them. The server reads the session once, without
+    a lock and outside any transaction, and checks:
 
     1. the session must be active (409 ``session_finished``) and the seed the session's
        (422 ``wrong_seed``); ``start > V`` is a gap (409 ``out_of_sync``, not counted);
@@ -36,14 +36,27 @@ Move submission (:func:`game_moves_submit`), the protocol
        submitted list); the digest after them must equal the client's (422
        ``digest_mismatch``).
 
-    Only then is anything written: the batch, the new state, each unknown-tile match
-    through :func:`tilegame.services.match_record` (dedupe key = the action's index in the
-    session, in ascending label order), each honeypot match as a :class:`HoneypotResult`
-    (never a label match), XP and statistics. Level completion and loss come from the
+    Only then is anything written, in one transaction: the new state by a conditional
+    ``UPDATE`` of the session (only if it still has the V actions and the digest that
+    were replayed; it takes the session's row lock, first of all locks), the batch's
+    unknown-tile matches through
+    :func:`crowdplatform.labels.services.matches.matches_record` (dedupe key = the
+    action's index in the session; labels locked in ascending id order), each honeypot
+    match as a :class:`HoneypotResult` (never a label match), the batch log row, XP and
+    statistics (one ``UPDATE … SET x = x + …``). If the session moved on between the read
+    and the update (a concurrent resubmission), nothing was written and the submission
+    is checked again with the session row locked (``FOR UPDATE``), which is also how
+    every refusal is decided and recorded. Level completion and loss come from the
     replay alone; a lost level finishes the session. A refusal writes only its
     :class:`RefusedSubmission` and bumps the session's refusal counter;
     ``TILEGAME_MAX_REFUSALS`` (10) refusals close the session. Someone else's session is
     "not found" and counts nothing.
+
+    Cost: at most 5 statements for a verified batch plus 2 per match it records (the
+    read, the session, the batch log, the statistics; per label with new matches its
+    update, then one insert of the matches and one upsert of their counts; one insert of
+    the honeypot results), besides the transaction's ``BEGIN`` and ``COMMIT``
+    (``tests/tilegame/test_move_queries.py``).
 
 XP and statistics
     XP of a batch = the points of its cleared chains + ``TILEGAME_LEVEL_XP`` (100) per
@@ -262,7 +275,8 @@ def _close(session: GameSession, reason: str, status: str, now: datetime) -> Non
 
 @dataclass
 class MovesOutcome:
-    """What :func:`game_moves_submit` verified and recorded."""
+    """What :func:`game_moves_submit` verified and recorded (``stats``: the player's XP and
+    level after the batch, ``None`` when nothing was new)."""
 
     session: GameSession
     play: GameSession
@@ -351,13 +365,13 @@ def _check(
 
 
 def _claims(
-    snap: MovesSnapshot, results: list[dict[str, Any]], base: int
-) -> tuple[list[MatchClaim], list[HoneypotResult]]:
-    """The batch's matches: claims on label requests, and honeypot results (no query)."""
+    snap: MovesSnapshot, results: list[dict[str, Any]], base: int, now: datetime
+) -> tuple[list[MatchClaim], list[dict[str, Any]]]:
+    """The batch's matches: claims on label requests, and honeypot result rows (no query)."""
     session = snap.session
     attribute_ids = session.attribute_ids
     claims: list[MatchClaim] = []
-    honeypots: list[HoneypotResult] = []
+    honeypots: list[dict[str, Any]] = []
     for k, result in enumerate(results):
         match = result.get("match")
         if not match:
@@ -371,14 +385,15 @@ def _claims(
             claims.append(MatchClaim(tile.label_id, attribute_id, f"a{index}"))
         elif tile.kind == SessionTile.Kind.HONEYPOT:
             honeypots.append(
-                HoneypotResult(
-                    session_id=session.pk,
-                    player_id=session.player_id,
-                    label_id=tile.label_id,
-                    attribute_id=attribute_id,
-                    correct=attribute_id == tile.attribute_id,
-                    action_index=index,
-                )
+                {
+                    "session": session.pk,
+                    "player": session.player_id,
+                    "label": tile.label_id,
+                    "attribute": attribute_id,
+                    "correct": attribute_id == tile.attribute_id,
+                    "action_index": index,
+                    "created_at": now,
+                }
             )
     claims.sort(key=lambda c: (c.label_id, int(c.dedupe_key[1:])))
     return claims, honeypots
@@ -426,16 +441,16 @@ def _sql_update(model, values: dict[str, Any], where: dict[str, Any]) -> int:
         return cursor.rowcount
 
 
-def _sql_insert(model, values: dict[str, Any]) -> None:
-    """``INSERT`` one row of ``model`` (fields by name, foreign keys as ids)."""
+def _sql_insert(model, *rows: dict[str, Any]) -> None:
+    """``INSERT`` rows of ``model`` in one statement (fields by name, foreign keys as ids;
+    every row names the same fields)."""
     connection = _write_connection(model)
     qn, meta = connection.ops.quote_name, model._meta
-    fields = [meta.get_field(name) for name in values]
-    params = [
-        f.get_db_prep_save(v, connection) for f, v in zip(fields, values.values(), strict=True)
-    ]
-    query = "INSERT INTO {} ({}) VALUES ({})".format(  # noqa: S608 (as above)
-        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join(["%s"] * len(fields))
+    fields = [meta.get_field(name) for name in rows[0]]
+    params = [f.get_db_prep_save(row[f.name], connection) for row in rows for f in fields]
+    marks = "(" + ", ".join(["%s"] * len(fields)) + ")"
+    query = "INSERT INTO {} ({}) VALUES {}".format(  # noqa: S608 (as above)
+        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join([marks] * len(rows))
     )
     with connection.cursor() as cursor:
         cursor.execute(query, params)
@@ -484,7 +499,7 @@ def _apply(
     session = snap.session
     start = session.actions_verified
     before_total = session.total
-    claims, honeypots = _claims(snap, results, start)
+    claims, honeypots = _claims(snap, results, start, now)
     predicted = matches_preview(claims, snap.labels) if claims else 0
     levels_cleared = sum(r["events"].count("level_cleared") for r in results)
     points = sum(r["points"] for r in results if r["kind"] == "clear")
@@ -539,8 +554,8 @@ def _apply(
             )
             session.labels_matched += recorded - predicted
     if honeypots:
-        HoneypotResult.objects.bulk_create(honeypots)
-    honey_right = sum(1 for h in honeypots if h.correct)
+        _sql_insert(HoneypotResult, *honeypots)
+    honey_right = sum(1 for h in honeypots if h["correct"])
     _sql_insert(
         MoveBatch,
         {
