@@ -1,8 +1,8 @@
 """Verified move submissions per second through gunicorn + PostgreSQL, against a trivial
 authenticated endpoint (``GET /api/v1/me/``) on the same server in the same run (not a test).
 
-    python bench/bench_game_http.py [--requests 240] [--threads 4] [--batch 6] [--workers 2]
-                                    [--no-matches] [--async-commit]
+    python bench/bench_game_http.py [--requests 600] [--threads 4] [--batch 6] [--workers 2]
+                                    [--rounds 6] [--no-matches] [--async-commit]
 
 It creates a scratch PostgreSQL database (``BENCH_POSTGRES_URL``, default
 ``postgres://postgres@127.0.0.1:5432/postgres``, names the server to connect to), migrates
@@ -14,7 +14,9 @@ workers, DEBUG off, API throttles raised so they do not cap either side) and, wi
 ``--threads`` concurrent clients, each logged in with a session cookie and CSRF token:
 
 1. ``GET /api/v1/me/`` ``--requests`` times in all;
-2. ``POST /api/v1/game/sessions/{id}/moves/`` ``--requests`` times in all, each a batch of
+2. ``POST /api/v1/game/sessions/{id}/moves/`` ``--requests`` times in all (the two take
+   turns in ``--rounds`` rounds, so that a change in the machine's load weighs on both
+   alike), each a batch of
    ``--batch`` new actions played by a bot with ``tilegame.engine`` (as the page does with
    engine.js), with the digest after them. The server replays each batch from its stored
    state, records matches through ``matches_record``, and must accept every one (200,
@@ -231,10 +233,13 @@ def run_clients(threads: int, total: int, work) -> tuple[float, list[float]]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--requests", type=int, default=240, help="per endpoint, in all")
+    parser.add_argument("--requests", type=int, default=600, help="per endpoint, in all")
     parser.add_argument("--threads", type=int, default=4)
     parser.add_argument("--batch", type=int, default=6, help="actions per move submission")
     parser.add_argument("--workers", type=int, default=2, help="gunicorn sync workers")
+    parser.add_argument(
+        "--rounds", type=int, default=6, help="the endpoints take turns this many times"
+    )
     parser.add_argument(
         "--no-matches", action="store_true", help="the bots never chain an unknown tile"
     )
@@ -320,14 +325,12 @@ def main() -> int:
             assert response.status_code == 200, response.text
 
         # the bots play before the clock starts: the server's replay is timed, not theirs
-        per = [
-            args.requests // args.threads + (t < args.requests % args.threads)
-            for t in range(args.threads)
-        ]
+        # each client's share of a round can round up: plan a few batches more than needed
+        per = args.requests // args.threads + args.rounds + 1
         batches = []
-        for t, bot in enumerate(bots):
+        for bot in bots:
             planned = []
-            for _ in range(per[t]):
+            for _ in range(per):
                 start = bot.verified
                 actions, digest = bot.batch(args.batch)
                 bot.verified += len(actions)
@@ -341,8 +344,11 @@ def main() -> int:
                 )
             batches.append(planned)
 
+        played = [0] * args.threads  # batches each client has sent so far
+
         def moves(t: int, k: int) -> None:
-            body = batches[t][k]
+            body = batches[t][played[t]]
+            played[t] += 1
             response = clients[t].post(
                 f"{base}/api/v1/game/sessions/{bots[t].payload['id']}/moves/", json=body, timeout=30
             )
@@ -352,8 +358,18 @@ def main() -> int:
                 data
             )
 
-        me_time, me_lat = run_clients(args.threads, args.requests, me)
-        mv_time, mv_lat = run_clients(args.threads, args.requests, moves)
+        # the two endpoints take turns, so that a change in the machine's load during the
+        # run (other processes) weighs on both alike
+        me_time = mv_time = 0.0
+        me_lat: list[float] = []
+        mv_lat: list[float] = []
+        rounds = max(1, min(args.rounds, args.requests // args.threads))
+        for r in range(rounds):
+            chunk = args.requests // rounds + (r < args.requests % rounds)
+            elapsed, lat = run_clients(args.threads, chunk, me)
+            me_time, me_lat = me_time + elapsed, me_lat + lat
+            elapsed, lat = run_clients(args.threads, chunk, moves)
+            mv_time, mv_lat = mv_time + elapsed, mv_lat + lat
         from django.db import connections
 
         from crowdplatform.labels.models import Match
