@@ -1,7 +1,7 @@
 """Recording matches and aggregating them into labels (seed 001 §2.1).
 
-:func:`match_record` is THE service the game calls for every match a verified Proof of
-Play yields. In one transaction it
+:func:`match_record` records one match (the game records its verified batches with
+:func:`matches_record`, below, which keeps the same rules). In one transaction it
 
 1. locks the label row (``select_for_update``): every writer of a label's counts holds
    this lock, so concurrent matches are never lost or double-counted;
@@ -26,14 +26,19 @@ matches of one label one player may contribute (``capped``).
 Callers that record several matches in one transaction should call it in ascending
 label id order, so that two transactions never wait on each other's locks (deadlock).
 
-:func:`matches_record` records a whole batch (the game's verified moves) with the same
-semantics in a constant number of statements: one unlocked read of every label's state
-(:func:`label_snapshots`, or the caller's own query through
-:func:`label_snapshot_sql`), one conditional ``UPDATE`` per label that gets new
-matches (it takes the label's row lock, in ascending id order, and only succeeds when the
-label is still what the snapshot saw; otherwise that label is locked, re-read and
-recomputed), one ``INSERT`` of the new matches and one ``INSERT … ON CONFLICT DO UPDATE``
-that adds them to the per-attribute counts.
+:func:`matches_record` records a whole batch (a verified submission of the game) with
+the same rules and the same end state as one :func:`match_record` call per match, in
+few statements: the labels' state is read once without a lock (a
+:class:`LabelSnapshot`: counts, hints, thresholds; :func:`label_snapshots`, or inside
+the caller's own query through :func:`label_snapshot_sql`); each label that gets new
+matches then has one ``UPDATE``, in ascending id order, which takes its row lock, adds
+the matches and sets the majority and acceptance computed from the snapshot, but only
+if the label still has the snapshot's number of matches (every writer of a label's
+counts changes that number under the same lock). If the label was counted on in
+between, it is read again under the lock and recomputed (two more statements); if it
+was closed in between, nothing is counted. Then one ``INSERT`` stores the new matches
+and one ``INSERT … ON CONFLICT DO UPDATE SET count = count + …`` adds them to the
+per-attribute counts. Label rows are always locked before count rows, as here.
 """
 
 from __future__ import annotations
