@@ -12,7 +12,7 @@ from django.db import connection
 from django.test.utils import CaptureQueriesContext
 from django.utils import timezone
 
-from crowdplatform.labels.models import Match
+from crowdplatform.labels.models import Label, Match
 from tests.tilegame.game_factories import Player, trained
 from tilegame import engine, services
 from tilegame.models import GameSession, HoneypotResult
@@ -55,6 +55,9 @@ def test_statements_per_verified_batch_are_at_most_5_plus_2_per_recorded_match(
 ):
     rng = random.Random(seed)
     trained(worker, level=3)
+    # no label reaches acceptance here: accepting (once per label) also reads the label
+    # for its webhook, and later matches of it are not recorded
+    Label.objects.filter(status=Label.Status.REQUEST).update(min_matches=10_000)
     seen: dict[int, int] = {}
     for _ in range(4):  # sessions
         player = Player.start(worker_client)
