@@ -9,13 +9,20 @@ the same opaque kind of token, and tiles appear in a random order.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any
 
+from django.db import connections, router
 from django.db.models import F, Q, QuerySet, Window
 from django.db.models.functions import RowNumber
 
-from crowdplatform.labels.models import AttributeGroup
+from crowdplatform.labels.models import AttributeGroup, Label
 from crowdplatform.labels.selectors import playable_attributes
+from crowdplatform.labels.services.matches import (
+    LabelSnapshot,
+    label_snapshot_from,
+    label_snapshot_sql,
+)
 from tilegame import conf, engine
 from tilegame.atlas import Atlas
 from tilegame.models import GameSession, PlayerStats, SessionTile
@@ -42,6 +49,113 @@ def sessions_of_player(*, player, status: str | None = None) -> QuerySet[GameSes
 def session_of_player(*, player, session_id: int) -> GameSession | None:
     """The player's own session, or ``None`` (someone else's is indistinguishable from none)."""
     return sessions_of_player(player=player).filter(pk=session_id).first()
+
+
+@dataclass
+class MovesSnapshot:
+    """What a move submission reads before it replays: the session (with its verified
+    state), its unknown and honeypot tiles by index, and the labels behind the unknown
+    tiles as the label system needs them to record matches."""
+
+    session: GameSession
+    tiles: dict[int, SessionTile]
+    labels: dict[int, LabelSnapshot]
+
+
+_MOVES_SQL = (
+    "SELECT {session}, t.{index} AS tile_index, t.kind AS tile_kind, "
+    "t.label_id AS tile_label, t.attribute_id AS tile_attribute, {snapshot} "
+    "FROM {sessions} s "
+    "LEFT JOIN {tiles} t ON t.session_id = s.id AND t.kind <> %s "
+    "LEFT JOIN {labels} l ON l.id = t.label_id "
+    "WHERE s.id = %s AND s.player_id = %s ORDER BY t.{index}{lock}"
+)
+
+
+_CONVERTERS: dict[tuple[str, str], list[tuple[Any, list]]] = {}
+
+
+def _converters(model, connection) -> list[tuple[Any, list]]:
+    """Per concrete field of ``model``: (column expression, the converters Django applies)."""
+    key = (model._meta.label, connection.alias)
+    if key not in _CONVERTERS:
+        _CONVERTERS[key] = _field_converters(model, connection)
+    return _CONVERTERS[key]
+
+
+def _field_converters(model, connection) -> list[tuple[Any, list]]:
+    table = model._meta.db_table
+    out = []
+    for f in model._meta.concrete_fields:
+        col = f.get_col(table)
+        out.append((col, connection.ops.get_db_converters(col) + col.get_db_converters(connection)))
+    return out
+
+
+def _from_row(model, connection, converters, values: list[Any]):
+    row = []
+    for value, (col, funcs) in zip(values, converters, strict=True):
+        for func in funcs:
+            value = func(value, col, connection)
+        row.append(value)
+    return model.from_db(connection.alias, [f.attname for f in model._meta.concrete_fields], row)
+
+
+def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSnapshot | None:
+    """The player's session for a move submission, read in one query (``None``: not theirs).
+
+    One statement reads the session, its unknown and honeypot tiles and the label
+    snapshots behind the unknown tiles (written as SQL: this is the hot path of the game,
+    and building it with the ORM cost more than running it). Without ``lock`` nothing is
+    locked (the submission's conditional update checks that the session did not move on
+    meanwhile); with ``lock`` the session row is locked (``FOR UPDATE``; call it inside
+    a transaction).
+    """
+    connection = connections[router.db_for_read(GameSession)]
+    qn = connection.ops.quote_name
+    fields = GameSession._meta.concrete_fields
+    snap_columns, snap_params = label_snapshot_sql(
+        connection, "l", "t.label_id", player_id=player.pk
+    )
+    session_columns = ", ".join(f"s.{qn(f.column)}" for f in fields)
+    lock_clause = (
+        " FOR UPDATE OF s" if lock and connection.features.has_select_for_update_of else ""
+    )
+    query = _MOVES_SQL.format(  # noqa: S608 (names quoted from _meta; values are parameters)
+        session=session_columns,
+        index=qn("index"),
+        snapshot=snap_columns,
+        sessions=qn(GameSession._meta.db_table),
+        tiles=qn(SessionTile._meta.db_table),
+        labels=qn(Label._meta.db_table),
+        lock=lock_clause,
+    )
+    params = [*snap_params, SessionTile.Kind.KNOWN, session_id, player.pk]
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        names = [c[0] for c in cursor.description]
+        rows = cursor.fetchall()
+    if not rows:
+        return None
+    n = len(fields)
+    session = _from_row(GameSession, connection, _converters(GameSession, connection), rows[0][:n])
+    tiles: dict[int, SessionTile] = {}
+    labels: dict[int, LabelSnapshot] = {}
+    for values in rows:
+        row = dict(zip(names[n:], values[n:], strict=True))
+        if row["tile_index"] is None:  # a tile set of known tiles only
+            continue
+        tile = SessionTile(
+            session_id=session.pk,
+            index=row["tile_index"],
+            kind=row["tile_kind"],
+            label_id=row["tile_label"],
+            attribute_id=row["tile_attribute"],
+        )
+        tiles[tile.index] = tile
+        if tile.kind == SessionTile.Kind.UNKNOWN:
+            labels[tile.label_id] = label_snapshot_from(row, tile.label_id)
+    return MovesSnapshot(session=session, tiles=tiles, labels=labels)
 
 
 def session_tiles_public(

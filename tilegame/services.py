@@ -21,8 +21,8 @@ Move submission (:func:`game_moves_submit`), the protocol
     The server keeps per session the last verified state (canonical JSON), the number V
     of verified actions and their digest. The client sends ``{seed, start, actions,
     digest}``: ``start`` is the index of its first action in the session's action log,
-    ``digest`` its state digest after them. Under the session row lock
-    (``select_for_update``):
+    ``digest`` its state digest after them. The server reads the session once, without
+    a lock and outside any transaction, and checks:
 
     1. the session must be active (409 ``session_finished``) and the seed the session's
        (422 ``wrong_seed``); ``start > V`` is a gap (409 ``out_of_sync``, not counted);
@@ -36,14 +36,27 @@ Move submission (:func:`game_moves_submit`), the protocol
        submitted list); the digest after them must equal the client's (422
        ``digest_mismatch``).
 
-    Only then is anything written: the batch, the new state, each unknown-tile match
-    through :func:`tilegame.services.match_record` (dedupe key = the action's index in the
-    session, in ascending label order), each honeypot match as a :class:`HoneypotResult`
-    (never a label match), XP and statistics. Level completion and loss come from the
+    Only then is anything written, in one transaction: the new state by a conditional
+    ``UPDATE`` of the session (only if it still has the V actions and the digest that
+    were replayed; it takes the session's row lock, first of all locks), the batch's
+    unknown-tile matches through
+    :func:`crowdplatform.labels.services.matches.matches_record` (dedupe key = the
+    action's index in the session; labels locked in ascending id order), each honeypot
+    match as a :class:`HoneypotResult` (never a label match), the batch log row, XP and
+    statistics (one ``UPDATE … SET x = x + …``). If the session moved on between the read
+    and the update (a concurrent resubmission), nothing was written and the submission
+    is checked again with the session row locked (``FOR UPDATE``), which is also how
+    every refusal is decided and recorded. Level completion and loss come from the
     replay alone; a lost level finishes the session. A refusal writes only its
     :class:`RefusedSubmission` and bumps the session's refusal counter;
     ``TILEGAME_MAX_REFUSALS`` (10) refusals close the session. Someone else's session is
     "not found" and counts nothing.
+
+    Cost: at most 5 statements for a verified batch plus 2 per match it records (the
+    read, the session, the batch log, the statistics; per label with new matches its
+    update, then one insert of the matches and one upsert of their counts; one insert of
+    the honeypot results), besides the transaction's ``BEGIN`` and ``COMMIT``
+    (``tests/tilegame/test_move_queries.py``).
 
 XP and statistics
     XP of a batch = the points of its cleared chains + ``TILEGAME_LEVEL_XP`` (100) per
@@ -60,7 +73,7 @@ from datetime import datetime
 from random import Random, SystemRandom
 from typing import Any
 
-from django.db import transaction
+from django.db import connections, router, transaction
 from django.db.models import F
 from django.utils import timezone
 
@@ -71,7 +84,11 @@ from crowdplatform.labels.selectors import (
     open_requests_for_game,
     playable_attributes,
 )
-from crowdplatform.labels.services import match_record
+from crowdplatform.labels.services.matches import (
+    MatchClaim,
+    matches_preview,
+    matches_record,
+)
 from tilegame import conf, engine
 from tilegame.atlas import atlas_build
 from tilegame.models import (
@@ -82,7 +99,7 @@ from tilegame.models import (
     RefusedSubmission,
     SessionTile,
 )
-from tilegame.selectors import group_is_playable, playable_groups
+from tilegame.selectors import MovesSnapshot, group_is_playable, playable_groups, session_for_moves
 
 
 class GameUnavailable(Conflict):
@@ -258,7 +275,8 @@ def _close(session: GameSession, reason: str, status: str, now: datetime) -> Non
 
 @dataclass
 class MovesOutcome:
-    """What :func:`game_moves_submit` verified and recorded."""
+    """What :func:`game_moves_submit` verified and recorded (``stats``: the player's XP and
+    level after the batch, ``None`` when nothing was new)."""
 
     session: GameSession
     play: GameSession
@@ -288,7 +306,6 @@ def _verified_log(session: GameSession, start: int, stop: int) -> list[Any]:
 
 def _check(
     session: GameSession,
-    play: GameSession,
     *,
     seed: Any,
     start: int,
@@ -301,7 +318,7 @@ def _check(
         raise MoveConflict("session_finished", "This session has ended.")
     if seed != session.seed:
         raise MoveRefused("wrong_seed", "The seed is not this session's.")
-    verified = play.actions_verified
+    verified = session.actions_verified
     if start > verified:
         raise MoveConflict(
             "out_of_sync",
@@ -320,7 +337,7 @@ def _check(
                 )
     tail = actions[overlap:]
     if not tail:
-        if start + len(actions) == verified and digest != play.digest:
+        if start + len(actions) == verified and digest != session.digest:
             raise MoveRefused("digest_mismatch", "The digest does not match the verified state.")
         return [], None, []
     elapsed = max((now - session.created_at).total_seconds(), 0.0)
@@ -332,7 +349,10 @@ def _check(
         )
     try:
         state, results = engine.replay(
-            session.seed, play.tile_codes, tail, from_state=engine.state_from_json(play.state_json)
+            session.seed,
+            session.tile_codes,
+            tail,
+            from_state=engine.state_from_json(session.state_json),
         )
     except engine.ReplayError as exc:
         index = None if exc.index is None else overlap + exc.index
@@ -344,139 +364,238 @@ def _check(
     return tail, state, [dict(r) for r in results]
 
 
-def _record_matches(
-    session: GameSession, play: GameSession, results: list[dict[str, Any]]
-) -> tuple[int, int, int]:
-    """Record the batch's matches; return (recorded, honeypot matches, honeypots right)."""
-    if not any(r.get("match") for r in results):
-        return 0, 0, 0
-    tiles = {t.index: t for t in SessionTile.objects.filter(session=session)}
-    attribute_ids = play.attribute_ids
-    attributes = Attribute.objects.in_bulk(attribute_ids)
-    unknown: list[tuple[int, int, Attribute]] = []
-    honey_seen = honey_right = 0
-    base = play.actions_verified
+def _claims(
+    snap: MovesSnapshot, results: list[dict[str, Any]], base: int, now: datetime
+) -> tuple[list[MatchClaim], list[dict[str, Any]]]:
+    """The batch's matches: claims on label requests, and honeypot result rows (no query)."""
+    session = snap.session
+    attribute_ids = session.attribute_ids
+    claims: list[MatchClaim] = []
+    honeypots: list[dict[str, Any]] = []
     for k, result in enumerate(results):
         match = result.get("match")
         if not match:
             continue
-        tile = tiles[match["tile"]]
-        attribute = attributes[attribute_ids[match["attribute"]]]
+        tile = snap.tiles.get(match["tile"])
+        if tile is None:  # a known tile cannot be "matched"; the engine never says so
+            continue
+        attribute_id = attribute_ids[match["attribute"]]
         index = base + k
         if tile.kind == SessionTile.Kind.UNKNOWN:
-            unknown.append((tile.label_id, index, attribute))
+            claims.append(MatchClaim(tile.label_id, attribute_id, f"a{index}"))
         elif tile.kind == SessionTile.Kind.HONEYPOT:
-            correct = attribute.pk == tile.attribute_id
-            _, created = HoneypotResult.objects.get_or_create(
-                session=session,
-                action_index=index,
-                defaults={
-                    "player_id": session.player_id,
-                    "label_id": tile.label_id,
-                    "attribute": attribute,
-                    "correct": correct,
-                },
+            honeypots.append(
+                {
+                    "session": session.pk,
+                    "player": session.player_id,
+                    "label": tile.label_id,
+                    "attribute": attribute_id,
+                    "correct": attribute_id == tile.attribute_id,
+                    "action_index": index,
+                    "created_at": now,
+                }
             )
-            if created:
-                honey_seen += 1
-                honey_right += int(correct)
-    recorded = 0
-    for label_id, index, attribute in sorted(unknown, key=lambda u: (u[0], u[1])):
-        outcome = match_record(
-            label=label_id,
-            attribute=attribute,
-            player=session.player,
-            game_session=session,
-            dedupe_key=f"a{index}",
-        )
-        recorded += int(outcome.recorded)
-    return recorded, honey_seen, honey_right
+    claims.sort(key=lambda c: (c.label_id, int(c.dedupe_key[1:])))
+    return claims, honeypots
+
+
+# The hot path of the game writes with SQL built once from the models' _meta (building
+# the same statements with the ORM on every batch cost more than running them).
+_STATS_SQL = (
+    "UPDATE {table} SET xp = xp + %s, "
+    "level = CASE WHEN level > %s THEN level ELSE %s END, "
+    "total_score = CASE WHEN total_score + %s > 0 THEN total_score + %s ELSE 0 END, "
+    "best_score = CASE WHEN best_score > %s THEN best_score ELSE %s END, "
+    "matches = matches + %s, honeypot_seen = honeypot_seen + %s, "
+    "honeypot_correct = honeypot_correct + %s, {reliability}updated_at = %s "
+    "WHERE player_id = %s RETURNING xp, level"
+)
+# (correct + 1) / (seen + 2), from the row's values before this update
+_RELIABILITY_SQL = "reliability = (honeypot_correct + %s) / (honeypot_seen + %s), "
+
+
+def _write_connection(model):
+    return connections[router.db_for_write(model)]
+
+
+def _sql_update(model, values: dict[str, Any], where: dict[str, Any]) -> int:
+    """``UPDATE`` of ``model`` setting ``values`` where every ``where`` field equals its
+    value; return the number of rows changed."""
+    connection = _write_connection(model)
+    qn, meta = connection.ops.quote_name, model._meta
+    sets, params = [], []
+    for name, value in values.items():
+        f = meta.get_field(name)
+        sets.append(f"{qn(f.column)} = %s")
+        params.append(f.get_db_prep_save(value, connection))
+    conditions = []
+    for name, value in where.items():
+        f = meta.get_field(name)
+        conditions.append(f"{qn(f.column)} = %s")
+        params.append(f.get_db_prep_value(value, connection, prepared=False))
+    query = "UPDATE {} SET {} WHERE {}".format(  # noqa: S608 (quoted names; values as parameters)
+        qn(meta.db_table), ", ".join(sets), " AND ".join(conditions)
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        return cursor.rowcount
+
+
+def _sql_insert(model, *rows: dict[str, Any]) -> None:
+    """``INSERT`` rows of ``model`` in one statement (fields by name, foreign keys as ids;
+    every row names the same fields)."""
+    connection = _write_connection(model)
+    qn, meta = connection.ops.quote_name, model._meta
+    fields = [meta.get_field(name) for name in rows[0]]
+    params = [f.get_db_prep_save(row[f.name], connection) for row in rows for f in fields]
+    marks = "(" + ", ".join(["%s"] * len(fields)) + ")"
+    query = "INSERT INTO {} ({}) VALUES {}".format(  # noqa: S608 (as above)
+        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join([marks] * len(rows))
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+
+
+def _stats_add(
+    player, *, xp: int, reached: int, score: int, best: int, matches: int, seen: int, right: int
+) -> PlayerStats:
+    """Add a batch to the player's statistics in one ``UPDATE … SET x = x + …``."""
+    connection = _write_connection(PlayerStats)
+    now = PlayerStats._meta.get_field("updated_at").get_db_prep_save(timezone.now(), connection)
+    reliability = _RELIABILITY_SQL if seen else ""
+    query = _STATS_SQL.format(  # noqa: S608 (a quoted table name; values as parameters)
+        table=connection.ops.quote_name(PlayerStats._meta.db_table), reliability=reliability
+    )
+    params: list[Any] = [xp, reached, reached, score, score, best, best, matches, seen, right]
+    if seen:
+        params += [right + 1.0, seen + 2.0]
+    params += [now, player.pk]
+    for _ in range(2):
+        with connection.cursor() as cursor:
+            cursor.execute(query, params)
+            row = cursor.fetchone()
+        if row is not None:
+            return PlayerStats(player_id=player.pk, xp=row[0], level=row[1])
+        # no statistics row yet (a session made outside game_session_create)
+        PlayerStats.objects.get_or_create(player_id=player.pk)
+    raise RuntimeError("no statistics row")
 
 
 def _apply(
-    session: GameSession,
-    play: GameSession,
+    snap: MovesSnapshot,
+    player,
     tail: list[Any],
     state: engine.GameState,
     results: list[dict[str, Any]],
     now: datetime,
-) -> MovesOutcome:
-    start = play.actions_verified
-    before_total = play.total
-    recorded, honey_seen, honey_right = _record_matches(session, play, results)
+) -> MovesOutcome | None:
+    """Write a verified batch; ``None`` if the session moved on since ``snap`` was read.
+
+    Statements: the session's conditional ``UPDATE`` (it takes the session's row lock,
+    first of all locks), the label system's batch (:func:`matches_record`: one
+    ``UPDATE`` per label with new matches, the matches, the counts), the honeypot
+    results, the batch log row and the player's statistics.
+    """
+    session = snap.session
+    start = session.actions_verified
+    before_total = session.total
+    claims, honeypots = _claims(snap, results, start, now)
+    predicted = matches_preview(claims, snap.labels) if claims else 0
     levels_cleared = sum(r["events"].count("level_cleared") for r in results)
     points = sum(r["points"] for r in results if r["kind"] == "clear")
     xp = points + conf.level_xp() * levels_cleared
     new_digest = engine.digest(state)  # equal to the client's, checked in _check
-    MoveBatch.objects.create(
-        session=session,
-        start=start,
-        end=start + len(tail),
-        actions=tail,
-        digest=new_digest,
-        points=state.total - before_total,
-        matches=sum(1 for r in results if r["match"]),
-        recorded=recorded,
-    )
-    play.state_json = engine.state_to_json(state)
-    play.digest = new_digest
-    play.actions_verified = start + len(tail)
-    play.level, play.phase, play.score = state.level, state.phase, state.score
-    play.total, play.errors, play.matches = state.total, state.errors, state.matches
-    play.labels_matched += recorded
-    play.xp += xp
+    fields: dict[str, Any] = {
+        "state_json": engine.state_to_json(state),
+        "digest": new_digest,
+        "actions_verified": start + len(tail),
+        "level": state.level,
+        "phase": state.phase,
+        "score": state.score,
+        "total": state.total,
+        "errors": state.errors,
+        "matches": state.matches,
+        "labels_matched": session.labels_matched + predicted,
+        "xp": session.xp + xp,
+        "last_activity_at": now,
+        "updated_at": now,
+    }
     if state.phase == engine.OVER:
-        play.closed_reason = GameSession.Closed.GAME_OVER
-        play.finished_at = now
-        session.status = GameSession.Status.FINISHED
-    session.last_activity_at = now
-    session.save(
-        update_fields=[
-            "state_json",
-            "digest",
-            "actions_verified",
-            "level",
-            "phase",
-            "score",
-            "total",
-            "errors",
-            "matches",
-            "labels_matched",
-            "xp",
-            "closed_reason",
-            "finished_at",
-            "updated_at",
-            "status",
-            "last_activity_at",
-        ]
-    )
+        fields.update(
+            closed_reason=GameSession.Closed.GAME_OVER,
+            finished_at=now,
+            status=GameSession.Status.FINISHED,
+        )
+    where = {
+        "id": session.pk,
+        "status": GameSession.Status.ACTIVE,
+        "actions_verified": start,
+        "digest": session.digest,
+    }
+    if not _sql_update(GameSession, fields, where):
+        return None
+    for name, value in fields.items():
+        setattr(session, name, value)
 
-    stats = _stats_for_update(session.player)
-    reached = state.level + (1 if state.phase == engine.CLEARED else 0)
-    stats.xp += xp
-    stats.level = max(stats.level, reached)
-    stats.total_score = max(stats.total_score + state.total - before_total, 0)
-    stats.best_score = max(stats.best_score, state.total)
-    stats.matches += recorded
-    stats.honeypot_seen += honey_seen
-    stats.honeypot_correct += honey_right
-    stats.reliability = (stats.honeypot_correct + 1) / (stats.honeypot_seen + 2)
-    stats.save()
+    recorded = 0
+    if claims:
+        outcome = matches_record(
+            player=player,
+            game_session=session,
+            claims=claims,
+            snapshots=snap.labels,
+            keys_are_new=True,  # actions past the verified ones, under the session lock
+            now=now,
+        )
+        recorded = outcome.recorded
+        if recorded != predicted:  # a label changed meanwhile (accepted, capped)
+            GameSession.objects.filter(pk=session.pk).update(
+                labels_matched=F("labels_matched") + (recorded - predicted)
+            )
+            session.labels_matched += recorded - predicted
+    if honeypots:
+        _sql_insert(HoneypotResult, *honeypots)
+    honey_right = sum(1 for h in honeypots if h["correct"])
+    _sql_insert(
+        MoveBatch,
+        {
+            "session": session.pk,
+            "start": start,
+            "end": start + len(tail),
+            "actions": tail,
+            "digest": new_digest,
+            "points": state.total - before_total,
+            "matches": sum(1 for r in results if r["match"]),
+            "recorded": recorded,
+            "created_at": now,
+        },
+    )
+    stats = _stats_add(
+        player,
+        xp=xp,
+        reached=state.level + (1 if state.phase == engine.CLEARED else 0),
+        score=state.total - before_total,
+        best=state.total,
+        matches=recorded,
+        seen=len(honeypots),
+        right=honey_right,
+    )
     return MovesOutcome(
         session=session,
-        play=play,
+        play=session,
         new_actions=len(tail),
         results=results,
         recorded=recorded,
-        honeypots=honey_seen,
+        honeypots=len(honeypots),
         xp_gained=xp,
         stats=stats,
     )
 
 
 def _refusal_record(
-    session: GameSession, play: GameSession, exc: MoveRefused, start: int, count: int
+    session: GameSession, exc: MoveRefused, start: int, count: int, now: datetime
 ) -> None:
+    """Record a refusal (the session row is locked by the caller)."""
     RefusedSubmission.objects.create(
         session=session,
         code=exc.code[:32],
@@ -486,16 +605,20 @@ def _refusal_record(
         actions=count,
     )
     if exc.counted:
-        play.refusals += 1
-        play.save(update_fields=["refusals", "updated_at"])
-        if play.refusals >= conf.max_refusals() and session.status == GameSession.Status.ACTIVE:
-            _close(
-                session,
-                GameSession.Closed.REFUSALS,
-                GameSession.Status.ABANDONED,
-                timezone.now(),
+        fields: dict[str, Any] = {"refusals": session.refusals + 1, "updated_at": now}
+        if (
+            fields["refusals"] >= conf.max_refusals()
+            and session.status == GameSession.Status.ACTIVE
+        ):
+            fields.update(
+                status=GameSession.Status.ABANDONED,
+                closed_reason=GameSession.Closed.REFUSALS,
+                finished_at=now,
             )
-    exc.refusals = play.refusals
+        GameSession.objects.filter(pk=session.pk).update(**fields)
+        for name, value in fields.items():
+            setattr(session, name, value)
+    exc.refusals = session.refusals
     exc.session_status = session.status
 
 
@@ -511,6 +634,13 @@ def game_moves_submit(
 ) -> MovesOutcome:
     """Verify and record a batch of moves (see the module docstring for the protocol).
 
+    The session is read and the batch replayed without a lock (one query, no
+    transaction open during the replay); the writes then start with a conditional
+    ``UPDATE`` of the session that only succeeds if it is still in the state that was
+    replayed. If it moved on meanwhile (a concurrent resubmission), or the submission is
+    refused, the submission is checked again with the session row locked, and a refusal
+    is recorded under that lock.
+
     Raises
     ------
     SessionNotFound
@@ -518,27 +648,41 @@ def game_moves_submit(
     MoveRefused
         The submission does not replay; only the refusal was recorded.
     """
+    now = now or timezone.now()
+    body = {"seed": seed, "start": start, "actions": actions, "digest": digest}
+    snap = session_for_moves(player=player, session_id=session_id)
+    if snap is None:
+        raise SessionNotFound(session_id)
+    try:
+        tail, state, results = _check(snap.session, now=now, **body)
+    except MoveRefused:
+        return _submit_locked(session_id, player, body, now)
+    if state is None:
+        return MovesOutcome(session=snap.session, play=snap.session, duplicate=True)
+    with transaction.atomic():
+        outcome = _apply(snap, player, tail, state, results, now)
+    if outcome is not None:
+        return outcome
+    return _submit_locked(session_id, player, body, now)
+
+
+def _submit_locked(session_id: int, player, body: dict[str, Any], now: datetime) -> MovesOutcome:
+    """:func:`game_moves_submit` with the session row locked from the start."""
     refused: MoveRefused | None = None
     with transaction.atomic():
-        session = (
-            GameSession.objects.select_for_update(of=("self",))
-            .filter(pk=session_id, player=player)
-            .select_related("player")
-            .first()
-        )
-        if session is None:
+        snap = session_for_moves(player=player, session_id=session_id, lock=True)
+        if snap is None:
             raise SessionNotFound(session_id)
-        play = session  # the verified state is on the session row itself
-        now = now or timezone.now()
         try:
-            with transaction.atomic():
-                tail, state, results = _check(
-                    session, play, seed=seed, start=start, actions=actions, digest=digest, now=now
-                )
-                if state is None:
-                    return MovesOutcome(session=session, play=play, duplicate=True)
-                return _apply(session, play, tail, state, results, now)
+            tail, state, results = _check(snap.session, now=now, **body)
         except MoveRefused as exc:
-            _refusal_record(session, play, exc, start, len(actions))
+            _refusal_record(snap.session, exc, body["start"], len(body["actions"]), now)
             refused = exc
+        else:
+            if state is None:
+                return MovesOutcome(session=snap.session, play=snap.session, duplicate=True)
+            outcome = _apply(snap, player, tail, state, results, now)
+            if outcome is None:  # impossible while the row is locked
+                raise RuntimeError("the locked session changed")
+            return outcome
     raise refused

@@ -1,7 +1,7 @@
 """Recording matches and aggregating them into labels (seed 001 §2.1).
 
-:func:`match_record` is THE service the game calls for every match a verified Proof of
-Play yields. In one transaction it
+:func:`match_record` records one match (the game records its verified batches with
+:func:`matches_record`, below, which keeps the same rules). In one transaction it
 
 1. locks the label row (``select_for_update``): every writer of a label's counts holds
    this lock, so concurrent matches are never lost or double-counted;
@@ -25,16 +25,33 @@ matches of one label one player may contribute (``capped``).
 
 Callers that record several matches in one transaction should call it in ascending
 label id order, so that two transactions never wait on each other's locks (deadlock).
+
+:func:`matches_record` records a whole batch (a verified submission of the game) with
+the same rules and the same end state as one :func:`match_record` call per match, in
+few statements: the labels' state is read once without a lock (a
+:class:`LabelSnapshot`: counts, hints, thresholds; :func:`label_snapshots`, or inside
+the caller's own query through :func:`label_snapshot_sql`); each label that gets new
+matches then has one ``UPDATE``, in ascending id order, which takes its row lock, adds
+the matches and sets the majority and acceptance computed from the snapshot, but only
+if the label still has the snapshot's number of matches (every writer of a label's
+counts changes that number under the same lock). If the label was counted on in
+between, it is read again under the lock and recomputed (two more statements); if it
+was closed in between, nothing is counted. Then one ``INSERT`` stores the new matches
+and one ``INSERT … ON CONFLICT DO UPDATE SET count = count + …`` adds them to the
+per-attribute counts. Label rows are always locked before count rows, as here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from decimal import Decimal
+from typing import Any, Protocol
 
 from django.conf import settings
 from django.core.exceptions import ValidationError
-from django.db import IntegrityError, transaction
+from django.db import IntegrityError, connections, router, transaction
 from django.db.models import F
 from django.utils import timezone
 
@@ -184,3 +201,463 @@ def match_record(
     if accepted:
         delivery_for_acceptance(label=locked)
     return MatchOutcome(True, RECORDED, locked, match, accepted)
+
+
+# --- batches -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MatchClaim:
+    """One match of a batch: ``label_id`` matched with ``attribute_id``, once per key."""
+
+    label_id: int
+    attribute_id: int
+    dedupe_key: str
+
+
+@dataclass
+class LabelSnapshot:
+    """What :func:`matches_record` needs to know of a label, read in one statement.
+
+    Attributes
+    ----------
+    pk, group_id, status, matches, min_matches, accept_confidence
+        The label's columns.
+    counts : dict[int, int]
+        Matches per attribute id (attributes without matches left out).
+    names : dict[int, str]
+        Name of every attribute of the label's group (tie-breaks, validation).
+    hints : frozenset[int]
+        The permitted attribute ids; empty means any attribute of the group.
+    player_matches : int
+        The player's matches of this label (read only when a per-player cap is set).
+    """
+
+    pk: int
+    group_id: int
+    status: str
+    matches: int
+    min_matches: int
+    accept_confidence: Decimal
+    counts: dict[int, int] = field(default_factory=dict)
+    names: dict[int, str] = field(default_factory=dict)
+    hints: frozenset[int] = frozenset()
+    player_matches: int = 0
+
+
+@dataclass(frozen=True)
+class ClaimOutcome:
+    """What happened to one claim: ``reason`` as in :class:`MatchOutcome`."""
+
+    claim: MatchClaim
+    reason: str
+
+    @property
+    def recorded(self) -> bool:
+        return self.reason == RECORDED
+
+
+@dataclass
+class MatchesOutcome:
+    """What :func:`matches_record` did: one outcome per claim, in the claims' order."""
+
+    outcomes: list[ClaimOutcome] = field(default_factory=list)
+    accepted: list[int] = field(default_factory=list)
+
+    @property
+    def recorded(self) -> int:
+        return sum(1 for o in self.outcomes if o.recorded)
+
+
+# The columns of a label snapshot, for the label table under alias {l}, its id as
+# {label}; quoted names from the models' _meta. Per-label lists are comma-joined text
+# from correlated sub-selects (an aggregate over no rows is NULL, read as empty).
+_SNAPSHOT_SQL = {
+    "snap_status": "{l}.status",
+    "snap_group": "{l}.group_id",
+    "snap_matches": "{l}.matches",
+    "snap_min": "{l}.min_matches",
+    "snap_accept": "{l}.accept_confidence",
+    "snap_counts": (
+        "(SELECT {join}(CAST(c.attribute_id AS TEXT) || ':' || CAST(c.{count} AS TEXT), ',')"
+        " FROM {counts} c WHERE c.label_id = {label} AND c.{count} > 0)"
+    ),
+    "snap_names": (
+        "(SELECT {join}(CAST(a.id AS TEXT) || ':' || a.name, ',')"
+        " FROM {attributes} a WHERE a.group_id = {l}.group_id)"
+    ),
+    "snap_hints": (
+        "(SELECT {join}(CAST(h.attribute_id AS TEXT), ',')"
+        " FROM {hints} h WHERE h.label_id = {label})"
+    ),
+}
+_PLAYER_SQL = "(SELECT COUNT(*) FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
+
+
+def label_snapshot_sql(
+    connection, alias: str, label_ref: str, *, player_id: int | None = None
+) -> tuple[str, list[Any]]:
+    """The select-list of a :class:`LabelSnapshot`, for the caller's own query.
+
+    Parameters
+    ----------
+    connection : Django database connection
+    alias : str
+        The alias of the label table in the caller's ``FROM`` (e.g. ``l``).
+    label_ref : str
+        The SQL of the label's id there (e.g. ``t.label_id``).
+    player_id : int, optional
+        The player whose matches count against ``LABELS_MAX_MATCHES_PER_PLAYER``.
+
+    Returns
+    -------
+    sql : str
+        ``expr AS snap_…, …``; read the row back with :func:`label_snapshot_from`. No
+        join multiplies rows.
+    params : list
+    """
+    qn = connection.ops.quote_name
+    names = {
+        "l": alias,
+        "label": label_ref,
+        "counts": qn(LabelAttributeCount._meta.db_table),
+        "attributes": qn(Attribute._meta.db_table),
+        "hints": qn(Label.hints.through._meta.db_table),
+        "matches": qn(Match._meta.db_table),
+        "count": qn("count"),
+        "join": "GROUP_CONCAT" if connection.vendor == "sqlite" else "STRING_AGG",
+    }
+    columns = [f"{sql.format(**names)} AS {key}" for key, sql in _SNAPSHOT_SQL.items()]
+    params: list[Any] = []
+    if _cap() is not None and player_id is not None:
+        columns.append(f"{_PLAYER_SQL.format(**names)} AS snap_player")
+        params.append(player_id)
+    return ", ".join(columns), params
+
+
+def _split(text: str | None) -> Iterable[list[str]]:
+    return (item.split(":", 1) for item in (text or "").split(",") if item)
+
+
+def label_snapshot_from(row: Mapping[str, Any], pk: int) -> LabelSnapshot:
+    """The snapshot of label ``pk`` from a row read with :func:`label_snapshot_sql`."""
+    accept = row["snap_accept"]
+    return LabelSnapshot(
+        pk=pk,
+        group_id=row["snap_group"],
+        status=row["snap_status"],
+        matches=row["snap_matches"],
+        min_matches=row["snap_min"],
+        # exact: SQLite hands a decimal back as a float, whose repr is the decimal
+        accept_confidence=accept if isinstance(accept, Decimal) else Decimal(repr(accept)),
+        counts={int(a): int(n) for a, n in _split(row["snap_counts"])},
+        names={int(a): name for a, name in _split(row["snap_names"])},
+        hints=frozenset(int(h) for h in (row["snap_hints"] or "").split(",") if h),
+        player_matches=int(row.get("snap_player") or 0),
+    )
+
+
+def label_snapshots(label_ids: Iterable[int], *, player_id: int | None = None) -> dict:
+    """Snapshots of the given labels in one query (``{id: LabelSnapshot}``)."""
+    ids = sorted({int(pk) for pk in label_ids})
+    if not ids:
+        return {}
+    connection = connections[router.db_for_read(Label)]
+    columns, params = label_snapshot_sql(connection, "l", "l.id", player_id=player_id)
+    table = connection.ops.quote_name(Label._meta.db_table)
+    marks = ", ".join(["%s"] * len(ids))
+    query = f"SELECT l.id, {columns} FROM {table} l WHERE l.id IN ({marks})"  # noqa: S608
+    with connection.cursor() as cursor:
+        cursor.execute(query, [*params, *ids])
+        names = [c[0] for c in cursor.description]
+        rows = [dict(zip(names, r, strict=True)) for r in cursor.fetchall()]
+    return {row["id"]: label_snapshot_from(row, row["id"]) for row in rows}
+
+
+@dataclass
+class _Plan:
+    reasons: list[str]
+    counts: dict[int, int]
+    accepted: bool = False
+    winner: int | None = None
+    confidence: float = 0.0
+
+    @property
+    def recorded(self) -> int:
+        return self.reasons.count(RECORDED)
+
+
+def _plan(snap: LabelSnapshot, claims: Sequence[MatchClaim], cap: int | None) -> _Plan:
+    """Decide each claim in order, as :func:`match_record` would one after the other."""
+    for claim in claims:
+        if claim.attribute_id not in snap.names:
+            raise ValidationError({"attribute": ["The attribute is not of the label's group."]})
+    counts = dict(snap.counts)
+    plan = _Plan(reasons=[], counts=counts)
+    if snap.status != Label.Status.REQUEST:
+        plan.reasons = [CLOSED] * len(claims)
+        return plan
+    mine = snap.player_matches
+    for claim in claims:
+        if plan.accepted:
+            plan.reasons.append(CLOSED)
+        elif snap.hints and claim.attribute_id not in snap.hints:
+            plan.reasons.append(NOT_PERMITTED)
+        elif cap is not None and mine >= cap:
+            plan.reasons.append(CAPPED)
+        else:
+            plan.reasons.append(RECORDED)
+            counts[claim.attribute_id] = counts.get(claim.attribute_id, 0) + 1
+            mine += 1
+            by_name = {snap.names[a]: n for a, n in counts.items() if n}
+            plan.accepted = acceptance(by_name, snap.min_matches, snap.accept_confidence)
+    if plan.recorded:
+        by_name = {snap.names[a]: n for a, n in counts.items() if n}
+        result = majority(by_name)
+        ids = {name: a for a, name in snap.names.items()}
+        plan.winner = ids[result.winner] if result.winner is not None else None
+        plan.confidence = result.confidence
+    return plan
+
+
+def _label_fields(plan: _Plan, now: datetime) -> dict[str, Any]:
+    fields: dict[str, Any] = {
+        "matches": sum(plan.counts.values()),
+        "confidence": plan.confidence,
+        "attribute_id": plan.winner,
+        "updated_at": now,
+    }
+    if plan.accepted:
+        fields.update(status=Label.Status.ACCEPTED, accepted_at=now)
+    return fields
+
+
+_LABEL_SQL = "UPDATE {table} SET {sets} WHERE id = %s AND status = %s RETURNING matches"
+
+
+def _label_write(
+    snap: LabelSnapshot,
+    plan: _Plan,
+    claims: Sequence[MatchClaim],
+    cap: int | None,
+    player_id: int,
+    now: datetime,
+) -> tuple[LabelSnapshot, _Plan]:
+    """Write a label's new matches; return the snapshot and plan that were applied.
+
+    One ``UPDATE`` takes the label's row lock, adds the matches and, if the label still
+    has the snapshot's number of matches (nothing was counted on it since), sets the
+    plan's majority and acceptance. If the label was closed meanwhile nothing is written
+    and every claim is ``closed``. If it was counted on, it is read again under the lock
+    and recomputed (two more statements).
+    """
+    connection = connections[router.db_for_write(Label)]
+    meta = Label._meta
+    at = meta.get_field("updated_at").get_db_prep_save(now, connection)
+    sets = ["matches = matches + %s"]
+    params: list[Any] = [plan.recorded]
+    fresh = {"confidence": plan.confidence, "attribute_id": plan.winner}
+    if plan.accepted:
+        fresh.update(status=Label.Status.ACCEPTED, accepted_at=at)
+    for column, value in fresh.items():  # only if nothing was counted since the snapshot
+        sets.append(f"{column} = CASE WHEN matches = %s THEN %s ELSE {column} END")
+        params += [snap.matches, value]
+    sets.append("updated_at = %s")
+    params += [at, snap.pk, Label.Status.REQUEST]
+    query = _LABEL_SQL.format(  # noqa: S608 (a quoted table name; values as parameters)
+        table=connection.ops.quote_name(meta.db_table), sets=", ".join(sets)
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+        row = cursor.fetchone()
+    if row is None:  # accepted or withdrawn since the snapshot: closed, nothing counted
+        return snap, _Plan(reasons=[CLOSED] * len(claims), counts=snap.counts)
+    if row[0] - plan.recorded == snap.matches:
+        return snap, plan
+    # counted on since the snapshot: the row is locked now, so this read is current
+    # (its counts do not hold this batch yet; its matches do)
+    snap = label_snapshots([snap.pk], player_id=player_id)[snap.pk]
+    snap.matches = sum(snap.counts.values())
+    plan = _plan(snap, claims, cap)
+    Label.objects.filter(pk=snap.pk).update(**_label_fields(plan, now))
+    return snap, plan
+
+
+def _matches_insert(matches: Sequence[Match], now: datetime) -> None:
+    """Insert the new matches in one statement (a reused key raises IntegrityError)."""
+    connection = connections[router.db_for_write(Match)]
+    meta = Match._meta
+    names = ["label", "attribute", "player", "session_ref", "dedupe_key", "created_at"]
+    fields = [meta.get_field(n) for n in names]
+    at = meta.get_field("created_at").get_db_prep_save(now, connection)
+    params: list[Any] = []
+    for m in matches:
+        params += [m.label_id, m.attribute_id, m.player_id, m.session_ref, m.dedupe_key, at]
+    qn = connection.ops.quote_name
+    row = "(" + ", ".join(["%s"] * len(fields)) + ")"
+    query = "INSERT INTO {} ({}) VALUES {}".format(  # noqa: S608 (quoted names; parameters)
+        qn(meta.db_table), ", ".join(qn(f.column) for f in fields), ", ".join([row] * len(matches))
+    )
+    with connection.cursor() as cursor:
+        cursor.execute(query, params)
+
+
+def _counts_add(bumps: Mapping[tuple[int, int], int]) -> None:
+    """Add ``n`` to the count of each ``(label, attribute)`` in one upsert statement."""
+    meta = LabelAttributeCount._meta
+    db = router.db_for_write(LabelAttributeCount)
+    qn = connections[db].ops.quote_name
+    table = qn(meta.db_table)
+    label, attribute, count = (
+        qn(meta.get_field(f).column) for f in ("label", "attribute", "count")
+    )
+    rows = sorted(bumps.items())  # one order for every writer: no deadlock between upserts
+    values = ", ".join(["(%s, %s, %s)"] * len(rows))
+    params = [p for (label_id, attribute_id), n in rows for p in (label_id, attribute_id, n)]
+    # quoted names from the model's _meta; every value is a parameter
+    conflict = f"ON CONFLICT ({label}, {attribute}) DO UPDATE SET {count} = {table}.{count}"
+    sql = f"INSERT INTO {table} ({label}, {attribute}, {count}) VALUES {values} "  # noqa: S608
+    sql += f"{conflict} + EXCLUDED.{count}"
+    with connections[db].cursor() as cursor:
+        cursor.execute(sql, params)
+
+
+def matches_preview(claims: Sequence[MatchClaim], snapshots: Mapping[int, LabelSnapshot]) -> int:
+    """How many of ``claims`` :func:`matches_record` will record if the snapshots are
+    current and the keys new (no query; a caller that must write the number before the
+    labels are locked corrects it afterwards in the rare case they were not)."""
+    cap = _cap()
+    by_label: dict[int, list[MatchClaim]] = {}
+    for claim in claims:
+        by_label.setdefault(int(claim.label_id), []).append(claim)
+    total = 0
+    for label_id, mine in by_label.items():
+        snap = snapshots.get(label_id)
+        if snap is not None:
+            total += _plan(snap, mine, cap).recorded
+    return total
+
+
+def matches_record(
+    *,
+    player,
+    game_session: SessionLike,
+    claims: Sequence[MatchClaim],
+    snapshots: Mapping[int, LabelSnapshot] | None = None,
+    keys_are_new: bool = False,
+    now: datetime | None = None,
+) -> MatchesOutcome:
+    """Record a batch of matches with :func:`match_record`'s semantics, in few statements.
+
+    Parameters
+    ----------
+    player : User
+        The session's player.
+    game_session : a game session (``pk``, ``attribute_group_id``, ``player_id``)
+        The session every claim was played in; its group must be each label's.
+    claims : sequence of MatchClaim
+        The matches, in the order they were played (a per-player cap and an acceptance
+        take effect from the claim that reaches them on).
+    snapshots : mapping of label id to LabelSnapshot, optional
+        The labels as the caller read them (:func:`label_snapshot_sql` in its own
+        query, without locks); read here in one query when left out. A stale
+        snapshot is detected and that label is re-read under its lock.
+    keys_are_new : bool, default False
+        The caller guarantees that no claim's key was recorded for the session before
+        and that no other transaction records for this session meanwhile (the game:
+        keys of the actions past the verified ones, under the session's row lock).
+        Otherwise one query looks the keys up first; a resubmitted key is a
+        ``duplicate`` and changes nothing.
+    now : datetime, optional
+
+    Returns
+    -------
+    MatchesOutcome
+
+    Raises
+    ------
+    ValidationError
+        An attribute, the session or the player does not fit a label (nothing written).
+
+    Notes
+    -----
+    Statements: the snapshot read (unless given), the duplicate look-up (unless
+    ``keys_are_new``), one conditional ``UPDATE`` per label that gets a new match, one
+    ``INSERT`` of the matches and one upsert of the counts. Labels are locked by their
+    ``UPDATE``, in ascending id order, before any count row (the order of
+    :func:`match_record`); an ``label.accepted`` delivery is created once per accepted
+    label, after its counts are written.
+    """
+    now = now or timezone.now()
+    cap = _cap()
+    if game_session.player_id != player.pk:
+        raise ValidationError({"player": ["The session belongs to another player."]})
+    seen: set[str] = set()
+    duplicate_claims: set[int] = set()
+    for i, claim in enumerate(claims):
+        if not claim.dedupe_key or len(claim.dedupe_key) > 64:
+            raise ValidationError({"dedupe_key": ["Give 1 to 64 characters."]})
+        if claim.dedupe_key in seen:
+            duplicate_claims.add(i)
+        seen.add(claim.dedupe_key)
+    outcome = MatchesOutcome()
+    if not claims:
+        return outcome
+    if not keys_are_new:
+        recorded_before = set(
+            Match.objects.filter(session_ref=game_session.pk, dedupe_key__in=seen).values_list(
+                "dedupe_key", flat=True
+            )
+        )
+        duplicate_claims |= {i for i, c in enumerate(claims) if c.dedupe_key in recorded_before}
+    by_label: dict[int, list[int]] = {}
+    for i, claim in enumerate(claims):
+        if i not in duplicate_claims:
+            by_label.setdefault(int(claim.label_id), []).append(i)
+    snaps = dict(snapshots or {})
+    missing = [pk for pk in by_label if pk not in snaps]
+    if missing:
+        snaps.update(label_snapshots(missing, player_id=player.pk))
+    plans: dict[int, _Plan] = {}
+    for label_id, indices in by_label.items():  # every check before the first write
+        snap = snaps.get(label_id)
+        if snap is None:
+            raise Label.DoesNotExist(f"No label {label_id}.")
+        if snap.group_id != game_session.attribute_group_id:
+            raise ValidationError({"game_session": ["The session plays another attribute group."]})
+        plans[label_id] = _plan(snap, [claims[i] for i in indices], cap)
+    reasons = [DUPLICATE] * len(claims)
+    new: list[Match] = []
+    bumps: dict[tuple[int, int], int] = {}
+    with transaction.atomic(savepoint=False):
+        for label_id in sorted(by_label):  # lock order: ascending label ids
+            snap, plan = snaps[label_id], plans[label_id]
+            mine = [claims[i] for i in by_label[label_id]]
+            if plan.recorded:
+                snap, plan = _label_write(snap, plan, mine, cap, player.pk, now)
+            for i, reason in zip(by_label[label_id], plan.reasons, strict=True):
+                reasons[i] = reason
+                if reason == RECORDED:
+                    claim = claims[i]
+                    new.append(
+                        Match(
+                            label_id=label_id,
+                            attribute_id=claim.attribute_id,
+                            player_id=player.pk,
+                            session_ref=game_session.pk,
+                            dedupe_key=claim.dedupe_key,
+                            created_at=now,
+                        )
+                    )
+                    key = (label_id, claim.attribute_id)
+                    bumps[key] = bumps.get(key, 0) + 1
+            if plan.accepted:
+                outcome.accepted.append(label_id)
+        if new:
+            _matches_insert(new, now)
+            _counts_add(bumps)
+        for label_id in outcome.accepted:
+            label = Label.objects.select_related("owner", "group", "attribute").get(pk=label_id)
+            delivery_for_acceptance(label=label)
+    outcome.outcomes = [ClaimOutcome(c, r) for c, r in zip(claims, reasons, strict=True)]
+    return outcome
