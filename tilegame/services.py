@@ -184,7 +184,7 @@ def _draw_tiles(group: AttributeGroup, rng: Random) -> list[_Tile]:
     known = ground_truth_for_game(group, chosen, conf.images_per_attribute(), rng=rng)
     tiles = [_Tile("known", label, attr) for attr, labels in known.items() for label in labels]
     used = {t.label.pk for t in tiles}
-    for label in open_requests_for_game(group, chosen, conf.requests_per_game()):
+    for label in open_requests_for_game(group, chosen, conf.requests_per_game(), rng=rng):
         tiles.append(_Tile("unknown", label, None))
         used.add(label.pk)
     pool = list(

@@ -337,13 +337,14 @@ def test_hit_workers_through_the_worker_pages_random_clickers_are_caught(crowd_s
     from robots.sim.crowd_http import HitConfig, run_hits
 
     url, token = crowd_server
-    # the spam rule needs the Wilson upper bound of gold accuracy under 0.4: at 0 right that
-    # is 6 gold answers, so the campaign has 7 gold HITs
-    config = HitConfig(workers=3, mix={"honest": 2 / 3, "random": 1 / 3}, hits=1, gold=7)
+    # the spam rule needs the Wilson upper bound of gold accuracy under 0.4 (0 of 6 right,
+    # or 2 of 15: a random rater passes the tolerant rate gold about one time in 15), so
+    # the campaign has 15 gold HITs
+    config = HitConfig(workers=3, mix={"honest": 2 / 3, "random": 1 / 3}, hits=1, gold=15)
     config.accuracy = 1.0
     result = run_hits(base_url=url, robot_token=token, config=config)
     honest, clicker = result["workers"]["honest"], result["workers"]["random"]
-    assert honest["accounts"] == 2 and honest["answers"] == 2 * 8  # every HIT
+    assert honest["accounts"] == 2 and honest["answers"] == 2 * 16  # every HIT
     assert honest["blocked"] == 0
     assert clicker["blocked"] == 1 and clicker["caught_within_20_gold"] == 1
     assert clicker["gold_answers_at_block"][0] >= 3  # spam_min_gold
