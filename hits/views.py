@@ -166,6 +166,11 @@ def hit_accept(request: HttpRequest, hit_id: int) -> HttpResponse:
     try:
         assignment = assignment_accept(hit=hit, worker=request.user)
     except HitRefused as refusal:
+        # A double click: the other request created the assignment while this one waited
+        # for the HIT's lock. That is the worker's own, just-accepted work: go there.
+        active = assignment_active_of(worker=request.user, hit=hit)
+        if refusal.code == "already_done" and active is not None:
+            return redirect("hits:task", assignment_id=active.pk)
         return _refuse(request, refusal)
     return redirect("hits:task", assignment_id=assignment.pk)
 

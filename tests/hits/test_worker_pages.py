@@ -216,3 +216,25 @@ def test_my_work_shows_statuses_and_earnings(web, worker):
     assert "approved" in page and "accepted" in page
     profile = web.get("/accounts/profile/").content.decode()
     assert "Work record" in profile and ">$0.60</dd>" in profile
+
+
+def test_a_double_click_on_accept_lands_on_the_new_assignment(web, worker, monkeypatch):
+    """The second click waited for the HIT's lock while the first created the assignment:
+    it goes to that assignment, not to "You have already worked on this HIT"."""
+    from hits import views
+
+    hit = HITFactory()
+    first = web.post(f"/hits/{hit.pk}/accept/")
+    assignment = Assignment.objects.get(hit=hit, worker=worker)
+    real = views.assignment_active_of
+    calls = {"n": 0}
+
+    def raced(**kwargs):  # the second request checked before the first one committed
+        calls["n"] += 1
+        return None if calls["n"] == 1 else real(**kwargs)
+
+    monkeypatch.setattr(views, "assignment_active_of", raced)
+    second = web.post(f"/hits/{hit.pk}/accept/")
+    assert first["Location"] == second["Location"] == f"/hits/assignments/{assignment.pk}/"
+    assert not any("already worked" in m for m in messages_of(second))
+    assert Assignment.objects.filter(hit=hit, worker=worker).count() == 1
