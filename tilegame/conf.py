@@ -23,57 +23,49 @@ from __future__ import annotations
 from django.conf import settings
 
 
-def _int(name: str, default: int) -> int:
-    return int(getattr(settings, name))  # declared in settings.py; default kept for the table
-
-
-def _float(name: str, default: float) -> float:
-    return float(getattr(settings, name))
-
-
 def attributes_per_game() -> int:
-    return _int("TILEGAME_ATTRIBUTES_PER_GAME", 5)
+    return int(settings.TILEGAME_ATTRIBUTES_PER_GAME)
 
 
 def images_per_attribute() -> int:
-    return _int("TILEGAME_IMAGES_PER_ATTRIBUTE", 5)
+    return int(settings.TILEGAME_IMAGES_PER_ATTRIBUTE)
 
 
 def requests_per_game() -> int:
-    return _int("TILEGAME_REQUESTS_PER_GAME", 2)
+    return int(settings.TILEGAME_REQUESTS_PER_GAME)
 
 
 def honeypots_per_game() -> int:
-    return _int("TILEGAME_HONEYPOTS_PER_GAME", 1)
+    return int(settings.TILEGAME_HONEYPOTS_PER_GAME)
 
 
 def min_attributes() -> int:
-    return max(_int("TILEGAME_MIN_ATTRIBUTES", 2), 1)
+    return max(int(settings.TILEGAME_MIN_ATTRIBUTES), 1)
 
 
 def tile_size() -> int:
-    return _int("TILEGAME_TILE_SIZE", 128)
+    return int(settings.TILEGAME_TILE_SIZE)
 
 
 def actions_per_second() -> float:
-    return _float("TILEGAME_ACTIONS_PER_SECOND", 3.0)
+    return float(settings.TILEGAME_ACTIONS_PER_SECOND)
 
 
 def action_burst() -> int:
-    return _int("TILEGAME_ACTION_BURST", 40)
+    return int(settings.TILEGAME_ACTION_BURST)
 
 
 def max_actions_per_batch() -> int:
-    return _int("TILEGAME_MAX_ACTIONS_PER_BATCH", 500)
+    return int(settings.TILEGAME_MAX_ACTIONS_PER_BATCH)
 
 
 def max_refusals() -> int:
-    return _int("TILEGAME_MAX_REFUSALS", 10)
+    return int(settings.TILEGAME_MAX_REFUSALS)
 
 
 def start_level_cap() -> int:
-    return max(_int("TILEGAME_START_LEVEL_CAP", 3), 1)
+    return max(int(settings.TILEGAME_START_LEVEL_CAP), 1)
 
 
 def level_xp() -> int:
-    return _int("TILEGAME_LEVEL_XP", 100)
+    return int(settings.TILEGAME_LEVEL_XP)

@@ -43,6 +43,7 @@ from crowdplatform.quality.grading import (
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import clean_grid, grid_html, reject_unknown
 from hits.kinds.group import clean_id, clean_image_id, clean_url, images_resolve
+from hits.kinds.rate import clean_scores
 
 MIN_ITEMS, MAX_ITEMS = 4, 10
 LOW, HIGH = 1, 10
@@ -163,39 +164,19 @@ def clean_payload(payload: Any) -> dict[str, Any]:
     return {"items": out}
 
 
-def _grade(value: Any) -> int | None:
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, int):
-        return value if LOW <= value <= HIGH else None
-    if isinstance(value, str) and value.strip().isascii() and value.strip().isdigit():
-        return _grade(int(value.strip()))
-    return None
-
-
 def clean_answer(answer: Any, payload: Mapping[str, Any]) -> dict[str, Any]:
     """Every item of the payload graded with an integer 1..10; no other keys."""
-    if not isinstance(answer, dict):
-        raise KindValidationError({"answer": "must be an object with grades"})
-    reject_unknown(answer, ("grades",))
-    grades = answer.get("grades")
-    if not isinstance(grades, dict):
-        raise KindValidationError({"grades": "must map each item id to a grade 1..10"})
     ids = [it["id"] for it in payload.get("items", [])]
-    unknown = sorted(set(grades) - set(ids))
-    if unknown:
-        raise KindValidationError({f"grades[{unknown[0]}]": "not an item of this HIT"})
-    out: dict[str, int] = {}
-    for n, item_id in enumerate(ids, start=1):
-        if item_id not in grades:
-            raise KindValidationError({f"grades[{item_id}]": f"grade item {n} (1..10)"})
-        value = _grade(grades[item_id])
-        if value is None:
-            raise KindValidationError(
-                {f"grades[{item_id}]": f"item {n}: the grade must be an integer 1..10"}
-            )
-        out[item_id] = value
-    return {"grades": out}
+    return clean_scores(
+        answer,
+        ids,
+        key="grades",
+        low=LOW,
+        high=HIGH,
+        noun="item",
+        verb="grade",
+        value_name="grade",
+    )
 
 
 def trivial_reason(answer: Mapping[str, Any]) -> str | None:

@@ -106,39 +106,67 @@ def clean_payload(payload: Any) -> dict[str, Any]:
     return {"class_name": class_name, "models": out}
 
 
-def _rating(value: Any) -> int | None:
+def _score(value: Any, low: int, high: int) -> int | None:
     if isinstance(value, bool):
         return None
     if isinstance(value, int):
-        return value if LOW <= value <= HIGH else None
+        return value if low <= value <= high else None
     if isinstance(value, str) and value.strip().isascii() and value.strip().isdigit():
-        return _rating(int(value.strip()))
+        return _score(int(value.strip()), low, high)
     return None
+
+
+def clean_scores(
+    answer: Any,
+    ids: Sequence[str],
+    *,
+    key: str,
+    low: int,
+    high: int,
+    noun: str,
+    verb: str,
+    value_name: str,
+) -> dict[str, Any]:
+    """``{key: {id: int}}`` with every id scored ``low..high`` and no other keys; errors
+    name the field (``ratings[<id>]``). Shared by the rate and grade kinds."""
+    if not isinstance(answer, dict):
+        raise KindValidationError({"answer": f"must be an object with {key}"})
+    reject_unknown(answer, (key,))
+    scores = answer.get(key)
+    if not isinstance(scores, dict):
+        raise KindValidationError({key: f"must map each {noun} id to a {value_name} {low}..{high}"})
+    unknown = sorted(set(scores) - set(ids))
+    if unknown:
+        raise KindValidationError({f"{key}[{unknown[0]}]": f"not a {noun} of this HIT"})
+    out: dict[str, int] = {}
+    for n, item_id in enumerate(ids, start=1):
+        if item_id not in scores:
+            raise KindValidationError({f"{key}[{item_id}]": f"{verb} {noun} {n} ({low}..{high})"})
+        value = _score(scores[item_id], low, high)
+        if value is None:
+            raise KindValidationError(
+                {
+                    f"{key}[{item_id}]": f"{noun} {n}: the {value_name} must be an integer "
+                    f"{low}..{high}"
+                }
+            )
+        out[item_id] = value
+    return {key: out}
 
 
 def clean_answer(answer: Any, payload: dict[str, Any]) -> dict[str, Any]:
     """Every model of the payload rated with an integer 1..5; no other keys."""
-    if not isinstance(answer, dict):
-        raise KindValidationError({"answer": "must be an object with ratings"})
-    reject_unknown(answer, ("ratings",))
-    ratings = answer.get("ratings")
-    if not isinstance(ratings, dict):
-        raise KindValidationError({"ratings": "must map each model id to a rating 1..5"})
     ids = [m["id"] for m in payload.get("models", [])]
-    unknown = sorted(set(ratings) - set(ids))
-    if unknown:
-        raise KindValidationError({f"ratings[{unknown[0]}]": "not a model of this HIT"})
-    out: dict[str, int] = {}
-    for n, model_id in enumerate(ids, start=1):
-        if model_id not in ratings:
-            raise KindValidationError({f"ratings[{model_id}]": f"rate model {n} (1..5)"})
-        value = _rating(ratings[model_id])
-        if value is None:
-            raise KindValidationError(
-                {f"ratings[{model_id}]": f"model {n}: the rating must be an integer 1..5"}
-            )
-        out[model_id] = value
-    return {"ratings": out}
+    return clean_scores(
+        answer,
+        ids,
+        key="ratings",
+        low=LOW,
+        high=HIGH,
+        noun="model",
+        verb="rate",
+        value_name="rating",
+    )
 
 
 def satisfaction(values: Sequence[int]) -> dict[str, float | int]:
@@ -154,7 +182,7 @@ def collect_ratings(answers: Iterable[Mapping[str, Any]]) -> dict[str, list[int]
     per_model: dict[str, list[int]] = {}
     for answer in answers:
         for model_id, value in (answer.get("ratings") or {}).items():
-            rating = _rating(value)
+            rating = _score(value, LOW, HIGH)
             if rating is not None:
                 per_model.setdefault(str(model_id), []).append(rating)
     return per_model
@@ -233,7 +261,7 @@ class RateKind:
         given = (answer or {}).get("ratings") or {} if isinstance(answer, dict) else {}
         ids = sorted(gold)
         return ratings_match(
-            [_rating(given.get(i)) for i in ids],
+            [_score(given.get(i), LOW, HIGH) for i in ids],
             [gold[i] for i in ids],
             tolerance=config.get("gold_tolerance", GOLD_TOLERANCE),
             min_share=config.get("gold_min_share", GOLD_MIN_SHARE),
