@@ -220,7 +220,7 @@ APP_SETTINGS: list[Setting] = [
         60.0,
         "Beat period of the sweeper that re-enqueues pending deliveries whose enqueue or worker was lost; also how old such a delivery must be.",
         env="WEBHOOK_SWEEP_SECONDS",
-        minimum=5,
+        minimum=1,
         group="Webhooks",
     ),
     Setting(

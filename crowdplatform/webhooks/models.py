@@ -47,6 +47,12 @@ class WebhookDelivery(models.Model):
     claimed_until = models.DateTimeField(
         null=True, blank=True, help_text="A worker is attempting it until then (lease)."
     )
+    claim_token = models.CharField(
+        max_length=64,
+        blank=True,
+        default="",
+        help_text="Which task holds the lease (its Celery id): its own retry may take it back.",
+    )
     last_attempt_at = models.DateTimeField(null=True, blank=True)
     delivered_at = models.DateTimeField(null=True, blank=True)
 

@@ -10,10 +10,13 @@ JSON body ``{"event", "delivery_id", ...the event's fields}`` signed per Standar
   enqueued after commit; if that enqueue is lost, :func:`deliveries_sweep` (beat)
   enqueues it again.
 * :func:`delivery_attempt` claims the row with a conditional UPDATE (a lease of
-  ``WEBHOOK_TIMEOUT + 30`` s; the attempt is counted here, before the POST), then POSTs
-  **outside any transaction or row lock**, then records the outcome with a conditional
-  UPDATE. Two workers never POST one delivery at once; a worker killed mid-POST leaves a
-  lease that runs out, and the sweeper sends it again.
+  ``WEBHOOK_TIMEOUT + LEASE_MARGIN_SECONDS``; the attempt is counted here, before the
+  POST), then POSTs **outside any transaction or row lock**, then records the outcome with
+  a conditional UPDATE. Two workers never POST one delivery at once; a worker killed
+  mid-POST leaves a lease that runs out, and the sweeper sends it again. The lease names
+  the task that took it (``claim_token``, the Celery task id, which a retry keeps): when
+  recording the outcome fails with a database error, the task's retry takes its own lease
+  back at once instead of waiting for it to run out.
 
 Retries: network errors, timeouts, 5xx, 408, 425 and 429 are retried with exponential
 backoff by the task (up to ``WEBHOOK_MAX_RETRIES``); after the last one the delivery is
@@ -43,6 +46,9 @@ logger = logging.getLogger(__name__)
 
 RETRYABLE_STATUS = {408, 425, 429}
 ERROR_LIMIT = 500
+#: Seconds a lease lasts beyond the POST's own timeout (the two UPDATEs around it). A
+#: lease that runs out while its worker is merely slow costs a duplicate, never a loss.
+LEASE_MARGIN_SECONDS = 10.0
 
 #: Every event the platform sends, and what its ``data`` holds.
 EVENTS: dict[str, str] = {
@@ -64,7 +70,7 @@ def _deliver_task():
 
 
 def _lease() -> timedelta:
-    return timedelta(seconds=float(settings.WEBHOOK_TIMEOUT) + 30.0)
+    return timedelta(seconds=float(settings.WEBHOOK_TIMEOUT) + LEASE_MARGIN_SECONDS)
 
 
 def delivery_create(
@@ -93,7 +99,7 @@ def delivery_retry(*, delivery: WebhookDelivery) -> None:
     """Send a delivery again (admin action): back to pending, enqueued after commit."""
     WebhookDelivery.objects.filter(pk=delivery.pk).exclude(
         status=WebhookDelivery.Status.DELIVERED
-    ).update(status=WebhookDelivery.Status.PENDING, claimed_until=None)
+    ).update(status=WebhookDelivery.Status.PENDING, claimed_until=None, claim_token="")
     delivery_enqueue(delivery_id=delivery.pk)
 
 
@@ -125,13 +131,25 @@ def deliveries_sweep(*, now=None, older_than: float | None = None) -> int:
     return count
 
 
-def _claim(delivery_id: int) -> WebhookDelivery | None:
-    """Take the lease on a pending delivery (one conditional UPDATE); None if not ours."""
+def _claim(delivery_id: int, token: str) -> WebhookDelivery | None:
+    """Take the lease on a pending delivery (one conditional UPDATE); None if not ours.
+
+    The lease is free when there is none, when it ran out, or when ``token`` (non-empty)
+    took it: the same task, retried after a database error, takes its lease back.
+    """
     now = timezone.now()
+    free = Q(claimed_until__isnull=True) | Q(claimed_until__lt=now)
+    if token:
+        free |= Q(claim_token=token)
     claimed = (
         WebhookDelivery.objects.filter(pk=delivery_id, status=WebhookDelivery.Status.PENDING)
-        .filter(Q(claimed_until__isnull=True) | Q(claimed_until__lt=now))
-        .update(claimed_until=now + _lease(), attempts=F("attempts") + 1, last_attempt_at=now)
+        .filter(free)
+        .update(
+            claimed_until=now + _lease(),
+            claim_token=token[:64],
+            attempts=F("attempts") + 1,
+            last_attempt_at=now,
+        )
     )
     if not claimed:
         return None
@@ -168,11 +186,12 @@ def _post(delivery: WebhookDelivery) -> tuple[str, int | None, str]:
     return "fail", code, reason
 
 
-def delivery_attempt(*, delivery_id: int, final: bool = False) -> str:
+def delivery_attempt(*, delivery_id: int, final: bool = False, token: str = "") -> str:
     """Try to deliver once; return the delivery's status afterwards.
 
     Idempotent: a delivered or failed delivery is not sent again, and one leased by
     another worker is left to it. No transaction or row lock is held during the POST.
+    ``token`` names the caller's lease (the Celery task id; see :func:`_claim`).
 
     Raises
     ------
@@ -180,7 +199,7 @@ def delivery_attempt(*, delivery_id: int, final: bool = False) -> str:
         When the attempt failed in a retryable way and ``final`` is false (the Celery task
         retries with backoff); with ``final`` the delivery becomes ``failed`` instead.
     """
-    delivery = _claim(delivery_id)
+    delivery = _claim(delivery_id, token)
     if delivery is None:
         current = WebhookDelivery.objects.filter(pk=delivery_id).values_list("status", flat=True)
         return next(iter(current), "missing")
@@ -197,6 +216,7 @@ def delivery_attempt(*, delivery_id: int, final: bool = False) -> str:
         last_error=error[:ERROR_LIMIT],
         delivered_at=now if status == WebhookDelivery.Status.DELIVERED else None,
         claimed_until=None,
+        claim_token="",
     )
     if status == WebhookDelivery.Status.FAILED:
         logger.warning("webhook %s failed: %s", delivery.delivery_id, error)

@@ -47,7 +47,11 @@ def webhook_deliver(self, delivery_id: int) -> None:
             except WebhookTransientError:
                 continue
         return
-    delivery_attempt(delivery_id=delivery_id, final=self.request.retries >= max_retries)
+    delivery_attempt(
+        delivery_id=delivery_id,
+        final=self.request.retries >= max_retries,
+        token=str(self.request.id or ""),
+    )
 
 
 @shared_task(
