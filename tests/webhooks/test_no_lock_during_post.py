@@ -7,6 +7,7 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
+from django.conf import settings as django_settings
 from django.db import connection, connections
 
 from crowdplatform.labels.models import Label
@@ -141,3 +142,22 @@ def test_the_sdk_verifies_what_the_platform_signs():
     ):
         with pytest.raises(WebhookVerificationError):
             verify_webhook(bad_secret, bad_body, headers, now=at)
+
+
+@pytest.mark.django_db
+def test_a_lease_is_taken_back_by_its_own_task_only(robot):
+    """The task whose outcome could not be recorded (a database error after the POST)
+    retries under the same Celery id and takes its lease back at once; any other task
+    waits for the lease to run out. Every claim counts an attempt before the POST."""
+    delivery = WebhookDelivery.objects.create(
+        client=robot[0], event="label.accepted", subject="label:9", url="http://x/", body="{}"
+    )
+    assert services._claim(delivery.pk, "task-a") is not None
+    assert services._claim(delivery.pk, "task-b") is None
+    assert services._claim(delivery.pk, "") is None
+    again = services._claim(delivery.pk, "task-a")
+    assert again is not None and again.attempts == 2 and again.claim_token == "task-a"
+    lease = (again.claimed_until - again.last_attempt_at).total_seconds()
+    assert lease == pytest.approx(
+        float(django_settings.WEBHOOK_TIMEOUT) + services.LEASE_MARGIN_SECONDS
+    )
