@@ -208,7 +208,7 @@ APP_SETTINGS: list[Setting] = [
         "WEBHOOK_MAX_RETRIES",
         int,
         8,
-        "Retries of a failing delivery (exponential backoff, at most 30 min apart) before it is failed.",
+        "Retries of a failing delivery (exponential backoff, at most 10 min apart) before it is failed.",
         env="WEBHOOK_MAX_RETRIES",
         minimum=0,
         maximum=30,

@@ -1,4 +1,4 @@
-"""Fixtures of the fault-injection suite (docs/testing-faults.md).
+"""Fixtures of the fault-injection suite (docs/faults.md).
 
 Every test here runs against real PostgreSQL (``DATABASE_URL``), real ``redis-server``
 processes of its own and real worker or gunicorn subprocesses; without PostgreSQL, Redis
