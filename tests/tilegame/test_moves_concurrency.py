@@ -31,6 +31,17 @@ def _play(player: Player, rng: random.Random, n: int) -> None:
             player.do({"type": "chain", "cells": chain})
 
 
+def _deadlocks_counted() -> int:
+    """Deadlocks PostgreSQL has detected in this database (``pg_stat_database``)."""
+    import time
+
+    time.sleep(0.5)  # exiting backends flush their statistics
+    with connection.cursor() as cursor:
+        cursor.execute("SELECT pg_stat_clear_snapshot()")
+        cursor.execute("SELECT deadlocks FROM pg_stat_database WHERE datname = current_database()")
+        return int(cursor.fetchone()[0])
+
+
 @pytest.mark.django_db(transaction=True)
 def test_session_creation_and_moves_run_concurrently_without_deadlock(robot, settings):
     if connection.vendor != "postgresql":
@@ -72,12 +83,15 @@ def test_session_creation_and_moves_run_concurrently_without_deadlock(robot, set
         finally:
             thread_connection.close()
 
+    deadlocks_before = _deadlocks_counted()
     threads = [threading.Thread(target=run, args=(n,)) for n in range(PLAYERS)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
     assert not failures, failures
+    # PostgreSQL's own count (the players' backends report it as they exit): 0 deadlocks
+    assert _deadlocks_counted() == deadlocks_before
 
     assert Match.objects.exists()  # the bots did chain request tiles
     for label in Label.objects.filter(status=Label.Status.REQUEST):
