@@ -29,8 +29,8 @@ The faults, in turn: the Celery worker killed with SIGKILL (its process group; a
 starts 2 s later), Redis stopped and started again empty 3 s later, every PostgreSQL
 backend of the app terminated (``pg_terminate_backend``).
 
-After ``--minutes`` the load stops; the soak waits until no delivery is pending (at most
-a lease and a few sweeps), then prints: requests served and their status codes, errors
+After ``--minutes`` the load stops; the soak waits until no delivery is pending and no
+campaign open (campaigns live a minute, beat finishes them), then prints: requests served and their status codes, errors
 by kind (5xx and connection errors are failures, 503s are the outages answered as such,
 4xx are refusals of the game's rules), what the database says happened (labels accepted,
 assignments submitted, campaigns finished, each with a callback) against the delivery
@@ -363,7 +363,7 @@ class Campaigns:
                 reward="0.01",
                 assignments_per_hit=self.workers,
                 assignment_duration_seconds=600,
-                lifetime_seconds=86400,
+                lifetime_seconds=60,  # finished by beat when it runs out: campaign.finished
                 auto_approval_delay_seconds=5,
                 payloads=payloads,
                 callback_url=self.url,
@@ -493,13 +493,19 @@ def outcome(receiver: Receiver) -> dict[str, Any]:
     }
 
 
-def pending_deliveries() -> int:
+def still_to_come() -> int:
+    """Pending deliveries plus open campaigns (beat finishes them when their minute is up,
+    which creates their ``campaign.finished`` delivery)."""
     from django.db import connections
 
     from crowdplatform.webhooks.models import WebhookDelivery
+    from hits.models import Campaign
 
     try:
-        return WebhookDelivery.objects.filter(status="pending").count()
+        return (
+            WebhookDelivery.objects.filter(status="pending").count()
+            + Campaign.objects.filter(status=Campaign.Status.PUBLISHED).count()
+        )
     except Exception:
         connections.close_all()
         return -1
@@ -660,8 +666,8 @@ def main() -> int:
 
         # drain: every delivery created must arrive (a lease and a few sweeps at most)
         drained = time.monotonic()
-        limit = 10 + 30 + 4 * args.sweep
-        while time.monotonic() - drained < limit and pending_deliveries() != 0:
+        limit = 60 + 30 + 4 * args.sweep
+        while time.monotonic() - drained < limit and still_to_come() != 0:
             time.sleep(2)
         drain_seconds = time.monotonic() - drained
         result = outcome(receiver)
