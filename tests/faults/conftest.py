@@ -98,8 +98,9 @@ def new_worker(worker_env, tmp_path) -> Iterator:
     started: list[Service] = []
 
     def start() -> Service:
+        n = len(started)  # each its own beat schedule: a killed beat may leave its file torn
         service = celery_worker(
-            worker_env, tmp_path / f"worker{len(started)}.log", tmp_path / "beat-schedule"
+            worker_env, tmp_path / f"worker{n}.log", tmp_path / f"beat-schedule{n}"
         )
         started.append(service)
         service.start()
