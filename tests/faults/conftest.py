@@ -3,7 +3,8 @@
 Every test here runs against real PostgreSQL (``DATABASE_URL``), real ``redis-server``
 processes of its own and real worker or gunicorn subprocesses; without PostgreSQL, Redis
 (``REDIS_URL``, the sign that the services are there) or the ``redis-server`` binary the
-whole directory is skipped with the reason.
+whole directory is skipped with the reason. The tests are transactional (their modules
+say so): the subprocesses see only committed data.
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ from pathlib import Path
 
 import pytest
 
-from tests.faults.stack import REDIS_SERVER, Receiver, RedisServer, Service, base_env
-
-#: Short periods so that the suite proves recovery in seconds (the defaults are minutes).
-SWEEP_SECONDS = 2.0
-WEBHOOK_TIMEOUT = 2.0
+from tests.faults.stack import (
+    REDIS_SERVER,
+    SWEEP_SECONDS,
+    WEBHOOK_TIMEOUT,
+    Receiver,
+    RedisServer,
+    Service,
+    base_env,
+)
 
 _missing = [
     reason
@@ -39,7 +44,6 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.postgres)
             item.add_marker(pytest.mark.redis)
             item.add_marker(pytest.mark.slow)
-            item.add_marker(pytest.mark.django_db(transaction=True))
             if _missing:
                 item.add_marker(
                     pytest.mark.skip(reason="the fault suite needs " + ", ".join(_missing))

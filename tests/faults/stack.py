@@ -32,6 +32,9 @@ from urllib.parse import quote
 
 ROOT = Path(__file__).resolve().parents[2]
 REDIS_SERVER = shutil.which("redis-server")
+#: Short periods so that the suite proves recovery in seconds (the defaults are minutes).
+SWEEP_SECONDS = 2.0
+WEBHOOK_TIMEOUT = 2.0
 
 
 def free_port() -> int:

@@ -26,6 +26,8 @@ from tests.faults.stack import (
 )
 from tests.labels.factories import label_request, platform_group
 
+pytestmark = pytest.mark.django_db(transaction=True)
+
 
 class App:
     def __init__(self, service: Service, port: int, redis: RedisServer) -> None:

@@ -11,13 +11,22 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from django.db import transaction
 
 from crowdplatform.webhooks.models import WebhookDelivery
 from crowdplatform.webhooks.services import LEASE_MARGIN_SECONDS, delivery_create
 from tests.factories import RobotClientFactory
-from tests.faults.conftest import SWEEP_SECONDS, WEBHOOK_TIMEOUT
-from tests.faults.stack import backend_pid, terminate_backends, wait_for
+from tests.faults.stack import (
+    SWEEP_SECONDS,
+    WEBHOOK_TIMEOUT,
+    backend_pid,
+    terminate_backends,
+    wait_for,
+)
+
+pytestmark = pytest.mark.django_db(transaction=True)
+
 
 LEASE = WEBHOOK_TIMEOUT + LEASE_MARGIN_SECONDS
 #: A delivery waits at most this long after it is due: one sweep to notice it is
