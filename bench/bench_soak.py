@@ -106,6 +106,10 @@ def _path_kind(url: str) -> str:
 TALLY = Tally()
 
 
+class MissingRetryAfter(Exception):
+    """A 503 without ``Retry-After`` (counted as a failure)."""
+
+
 def count_every_request() -> None:
     """Every ``requests`` call of this process is counted (players, robots, workers)."""
     import requests.adapters
@@ -119,6 +123,8 @@ def count_every_request() -> None:
             TALLY.exception(request.method, request.url, exc)
             raise
         TALLY.response(request.method, request.url, response.status_code)
+        if response.status_code == 503 and "Retry-After" not in response.headers:
+            TALLY.exception(request.method, request.url, MissingRetryAfter())
         return response
 
     requests.adapters.HTTPAdapter.send = counted
