@@ -208,7 +208,7 @@ APP_SETTINGS: list[Setting] = [
         "WEBHOOK_MAX_RETRIES",
         int,
         8,
-        "Retries of a failing delivery (exponential backoff, at most 30 min apart) before it is failed.",
+        "Retries of a failing delivery (exponential backoff, at most 10 min apart) before it is failed.",
         env="WEBHOOK_MAX_RETRIES",
         minimum=0,
         maximum=30,
@@ -220,7 +220,7 @@ APP_SETTINGS: list[Setting] = [
         60.0,
         "Beat period of the sweeper that re-enqueues pending deliveries whose enqueue or worker was lost; also how old such a delivery must be.",
         env="WEBHOOK_SWEEP_SECONDS",
-        minimum=5,
+        minimum=1,
         group="Webhooks",
     ),
     Setting(
