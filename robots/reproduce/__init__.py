@@ -1,0 +1,51 @@
+"""PURE of Django: the papers' experiments, reproduced side by side with their numbers.
+
+``python manage.py reproduce NAME [--seed S] [--quick]`` (or ``python -m robots.reproduce``)
+runs one of :data:`EXPERIMENTS`, prints the paper's figure, ours and the difference, and
+writes ``var/reproduce/NAME.json`` and ``NAME.png``. ``docs/reproduction.md`` collects the
+results and says why they differ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from robots.reproduce import seed000, seed001, seed002
+from robots.reproduce.base import Outcome, Progress
+
+Experiment = Callable[..., Outcome]
+
+#: name -> run(*, seed, quick, out_dir, progress) -> Outcome
+EXPERIMENTS: dict[str, Experiment] = {
+    "seed000-fig5": seed000.fig5,
+    "seed000-fig7": seed000.fig7,
+    "seed000-fig8": seed000.fig8,
+    "seed001-glove": seed001.glove,
+    "seed001-bottles": seed001.bottles,
+    "seed001-cm": seed001.matching_constant,
+    "seed002-table1": seed002.table1,
+}
+
+DEFAULT_OUT = Path("var/reproduce")
+
+
+def run(
+    name: str,
+    *,
+    seed: int = 0,
+    quick: bool = False,
+    out_dir: Path = DEFAULT_OUT,
+    progress: Progress | None = None,
+) -> Outcome:
+    """Run experiment ``name``; writes its JSON (and PNG) into ``out_dir``."""
+    if name not in EXPERIMENTS:
+        known = ", ".join(EXPERIMENTS)
+        raise KeyError(f"unknown experiment {name!r}; choose one of: {known}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    outcome = EXPERIMENTS[name](
+        seed=seed, quick=quick, out_dir=out_dir, progress=progress or (lambda message: None)
+    )
+    json_path = outcome.write(out_dir)
+    outcome.files.insert(0, str(json_path))
+    return outcome
