@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from robots.reproduce import seed000, seed001, seed002
-from robots.reproduce.base import Outcome, Progress
+from robots.reproduce.base import CROWDS, Outcome, Progress
 
 Experiment = Callable[..., Outcome]
 
@@ -37,15 +37,26 @@ def run(
     quick: bool = False,
     out_dir: Path = DEFAULT_OUT,
     progress: Progress | None = None,
+    crowd: str = "calibrated",
 ) -> Outcome:
-    """Run experiment ``name``; writes its JSON (and PNG) into ``out_dir``."""
+    """Run experiment ``name`` with the ``crowd`` of :data:`CROWDS`; writes its JSON and PNG
+    into ``out_dir`` (``NAME.json``; ``NAME-harsh.json`` for the harsher crowd)."""
     if name not in EXPERIMENTS:
         known = ", ".join(EXPERIMENTS)
         raise KeyError(f"unknown experiment {name!r}; choose one of: {known}")
+    if crowd not in CROWDS:
+        raise KeyError(f"unknown crowd {crowd!r}; choose one of: {', '.join(CROWDS)}")
+    out_dir = out_dir if crowd == "calibrated" else out_dir / crowd
     out_dir.mkdir(parents=True, exist_ok=True)
     outcome = EXPERIMENTS[name](
-        seed=seed, quick=quick, out_dir=out_dir, progress=progress or (lambda message: None)
+        seed=seed,
+        quick=quick,
+        out_dir=out_dir,
+        progress=progress or (lambda message: None),
+        crowd=crowd,
     )
+    if crowd != "calibrated":
+        outcome.title += f" -- {crowd} crowd"
     json_path = outcome.write(out_dir)
     outcome.files.insert(0, str(json_path))
     return outcome

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from robots.reproduce import DEFAULT_OUT, EXPERIMENTS, run
-from robots.reproduce.base import format_table
+from robots.reproduce.base import CROWDS, format_table
 
 
 def main(argv: Sequence[str] | None = None, *, prog: str = "python -m robots.reproduce") -> int:
@@ -20,6 +20,13 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m robots.rep
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="small sizes, seconds")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
+    parser.add_argument(
+        "--crowd",
+        choices=CROWDS,
+        default="calibrated",
+        help="the simulated people: calibrated from the papers, or a harsher mix "
+        "(written under OUT/harsh/)",
+    )
     args = parser.parse_args(argv)
     names = list(EXPERIMENTS) if args.name == "all" else [args.name]
     for name in names:
@@ -29,6 +36,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "python -m robots.rep
             seed=args.seed,
             quick=args.quick,
             out_dir=args.out,
+            crowd=args.crowd,
             progress=lambda message: print(f"... {message}", file=sys.stderr, flush=True),
         )
         print(format_table(outcome))

@@ -17,6 +17,11 @@ from typing import Any
 
 Progress = Callable[[str], None]
 
+#: The simulated crowds every experiment can run with: the one calibrated from the papers
+#: and a harsher one (more spam, less accurate and less careful people; each module says
+#: what "harsh" changes).
+CROWDS = ("calibrated", "harsh")
+
 
 def _silent(message: str) -> None:
     return None

@@ -31,6 +31,8 @@ from robots.imitation.features import extract_features
 from robots.imitation.search import difficulty, normalised_visual_distance, rank
 from robots.reproduce.base import Outcome, Progress, Row, pyplot
 from robots.sim.crowd_demos import (
+    CrowdConfig,
+    RaterConfig,
     crowd_demonstrations,
     local_demonstrations,
     satisfaction,
@@ -48,18 +50,33 @@ ASSUMPTIONS = [
 ]
 
 
-def _crowd(seed: int, n_per_class: int, classes: tuple[str, ...]) -> tuple[Any, np.ndarray]:
-    demos = crowd_demonstrations(n_per_class, classes=classes, random_state=seed)
-    ratings = simulate_ratings(demos, random_state=seed + 1)
+#: The harsher crowd: a quarter of the build HITs and of the raters spam, workers twice as
+#: sloppy, raters noisier.
+HARSH_BUILD = CrowdConfig(spam_share=0.25, sloppiness_max=4.0, n_spam_accounts=20)
+HARSH_RATE = RaterConfig(spam_share=0.25, noise_sd=1.0)
+
+
+def _configs(crowd: str) -> tuple[CrowdConfig | None, RaterConfig | None]:
+    return (HARSH_BUILD, HARSH_RATE) if crowd == "harsh" else (None, None)
+
+
+def _crowd(
+    seed: int, n_per_class: int, classes: tuple[str, ...], crowd: str = "calibrated"
+) -> tuple[Any, np.ndarray]:
+    build, rate = _configs(crowd)
+    demos = crowd_demonstrations(n_per_class, classes=classes, config=build, random_state=seed)
+    ratings = simulate_ratings(demos, config=rate, random_state=seed + 1)
     sat = satisfaction(ratings, len(demos))
     return demos, np.where(np.isfinite(sat), sat, 1.0)
 
 
-def fig5(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def fig5(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     n = 30 if quick else 100
     classes = EIGHT[:4] if quick else EIGHT
     progress(f"fig5: {n} crowd demonstrations per class, ratings, 3 local demonstrators")
-    demos, sat = _crowd(seed, n, classes)
+    demos, sat = _crowd(seed, n, classes, crowd)
     local = local_demonstrations(3, classes=classes, random_state=seed + 2)
     per: dict[str, dict[str, list[float]]] = {
         c: {"d": [], "s": [], "v": []} for c in ("L", "C", "CS", "CV")
@@ -163,12 +180,14 @@ def fig5(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcom
     )
 
 
-def fig7(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def fig7(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     n_per_class = 30 if quick else 112  # 9 classes x 112 = 1008: 806 training at 80 %
     sizes = (25, 50, 100, 200) if quick else (25, 50, 100, 200, 400, 800)
     splits = 3 if quick else 10
     progress(f"fig7: {n_per_class} per class, sizes {sizes}, {splits} splits")
-    demos = crowd_demonstrations(n_per_class, random_state=seed)
+    demos = crowd_demonstrations(n_per_class, config=_configs(crowd)[0], random_state=seed)
     grids, classes, parts = demos.labelled()
     ceiling = demos.ceiling()
     curves = learning_curves(
@@ -210,13 +229,15 @@ def _likert(latent: np.ndarray) -> np.ndarray:
     return 1 + np.searchsorted(np.array([-1.5, -0.5, 0.5, 1.5]), latent)
 
 
-def fig8(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def fig8(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     from scipy.stats import f_oneway
 
     n = 30 if quick else 100
     participants = 5 if quick else 11
     progress(f"fig8: {participants} participants x {len(EIGHT)} models, d / sd / vd candidates")
-    demos, sat = _crowd(seed, n, EIGHT)
+    demos, sat = _crowd(seed, n, EIGHT, crowd)
     users = local_demonstrations(participants, classes=EIGHT, random_state=seed + 3)
     rng = np.random.default_rng(seed + 4)
     leniency = rng.normal(0.0, 0.5, participants)

@@ -61,6 +61,15 @@ ASSUMPTIONS = [
 ]
 
 
+#: The harsher crowd: players right 75 % of the time (60 % beside a confusable attribute),
+#: passing on confusable tiles half the time.
+HARSH = {"accuracy": 0.75, "accuracy_confusable": 0.6, "hesitation": 0.5}
+
+
+def _people(crowd: str) -> dict[str, float]:
+    return dict(HARSH) if crowd == "harsh" else {}
+
+
 def _share(counts: dict[str, int], truth: str) -> tuple[int, int]:
     return counts.get(truth, 0), sum(counts.values())
 
@@ -89,13 +98,16 @@ def _seconds(quick: bool) -> float:
     return 150.0 if quick else 600.0
 
 
-def glove(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def glove(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     seconds = _seconds(quick)
     requests = [Request("cheese", "medium"), Request("tomato", "soft"), Request("pepper", "hard")]
     cfg = PlayConfig(
         attributes=["soft", "medium", "hard"],
         requests=requests,
         seconds=seconds,
+        **_people(crowd),
     )
     progress("glove: 25 players, 3 stiffness classes")
     result = simulate(cfg, seed=seed)
@@ -134,7 +146,9 @@ def glove(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outco
     )
 
 
-def bottles(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def bottles(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     seconds = _seconds(quick)
     types = ["bottle", "cup", "bowl", "wine glass", "can"]
     sup = {"bottle": "kitchen", "cup": "kitchen", "bowl": "kitchen", "wine glass": "kitchen"}
@@ -143,7 +157,13 @@ def bottles(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Out
         Request("small bottle", "bottle"),
         Request("chips can", "can"),
     ]
-    cfg = PlayConfig(attributes=types, supercategories=sup, requests=requests, seconds=seconds)
+    cfg = PlayConfig(
+        attributes=types,
+        supercategories=sup,
+        requests=requests,
+        seconds=seconds,
+        **_people(crowd),
+    )
     progress("bottles: 25 players, 5 object types, 4 in one super-category")
     result = simulate(cfg, seed=seed)
     scale = seconds / 600.0
@@ -182,7 +202,9 @@ def bottles(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Out
     )
 
 
-def matching_constant(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def matching_constant(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     seconds = _seconds(quick)
     names = list(COCO_TYPES)
     cases = []
@@ -197,7 +219,11 @@ def matching_constant(*, seed: int, quick: bool, out_dir: Path, progress: Progre
         truths = [attributes[(seed + case + i) % a_t] for i in range(n_requests)]
         requests = [Request(f"validation {i + 1}", t) for i, t in enumerate(truths)]
         cfg = PlayConfig(
-            attributes=attributes, supercategories=sup, requests=requests, seconds=seconds
+            attributes=attributes,
+            supercategories=sup,
+            requests=requests,
+            seconds=seconds,
+            **_people(crowd),
         )
         result = simulate(cfg, seed=seed * 1000 + case)
         estimate = estimate_cm(result.windows)

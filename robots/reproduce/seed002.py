@@ -145,10 +145,17 @@ def _passes(kind: str, rng: np.random.Generator) -> bool:
 
 
 def _run(
-    task: str, condition: str, n_workers: int, per_worker: int, rng: np.random.Generator
+    task: str,
+    condition: str,
+    n_workers: int,
+    per_worker: int,
+    rng: np.random.Generator,
+    crowd: str = "calibrated",
 ) -> dict[str, Any]:
     good, minor, bad = PAPER[task]["none"]
-    shares = np.array([good, minor, bad])
+    if crowd == "harsh":  # twice the careless workers, taken from the careful ones
+        good, bad = good - bad, 2 * bad
+    shares = np.array([max(good, 1.0), minor, bad])
     shares = shares / shares.sum()  # Table I rows are rounded
     counts = {"good": 0, "minor": 0, "bad": 0}
     taken = 0
@@ -168,7 +175,9 @@ def _run(
     }
 
 
-def table1(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outcome:
+def table1(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
     rng = np.random.default_rng(seed)
     # seed 002 ran subsets of 100 outline and 140 grouping tasks with qualification
     n_workers, per_worker = (60, 3) if quick else (400, 5)
@@ -177,7 +186,7 @@ def table1(*, seed: int, quick: bool, out_dir: Path, progress: Progress) -> Outc
     for task, conditions in PAPER.items():
         for condition, paper in conditions.items():
             progress(f"table1: {task}, {condition}")
-            r = _run(task, condition, n_workers, per_worker, rng)
+            r = _run(task, condition, n_workers, per_worker, rng, crowd)
             results[f"{task}/{condition}"] = r
             for label, value, ours in zip(
                 ("good", "minor errors", "bad"), paper, ("good", "minor", "bad"), strict=True

@@ -93,3 +93,20 @@ def test_the_command_prints_the_side_by_side_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "outline, none: good" in out and "77.0%" in out  # the paper's 76.98 %, rounded
     assert (tmp_path / "seed002-table1.json").exists()
+
+
+def test_a_harsher_crowd_is_reported_beside_the_calibrated_one(tmp_path):
+    calibrated = run("seed002-table1", seed=2, quick=True, out_dir=tmp_path)
+    harsh = run("seed002-table1", seed=2, quick=True, out_dir=tmp_path, crowd="harsh")
+    assert (tmp_path / "harsh" / "seed002-table1.json").exists()
+    assert "harsh crowd" in harsh.title
+
+    def bad(outcome: Outcome) -> float:
+        return next(r.ours for r in outcome.rows if r.metric == "outline, none: bad")
+
+    assert bad(harsh) > bad(calibrated) + 5  # twice the careless workers show
+
+
+def test_an_unknown_crowd_is_refused(tmp_path):
+    with pytest.raises(KeyError, match="calibrated"):
+        run("seed002-table1", quick=True, out_dir=tmp_path, crowd="angry")

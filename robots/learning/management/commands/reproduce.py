@@ -17,13 +17,19 @@ class Command(BaseCommand):
         parser.add_argument("--seed", type=int, default=0)
         parser.add_argument("--quick", action="store_true", help="small sizes, seconds")
         parser.add_argument("--out", default=None, help="output directory (var/reproduce)")
+        parser.add_argument(
+            "--crowd",
+            default="calibrated",
+            choices=("calibrated", "harsh"),
+            help="simulated people",
+        )
 
-    def handle(self, *args, name, seed, quick, out, **options):
+    def handle(self, *args, name, seed, quick, out, crowd, **options):
         if name not in EXPERIMENTS and name != "all":
             raise CommandError(
                 f"unknown experiment {name!r}; choose one of: {', '.join(EXPERIMENTS)}, all"
             )
-        argv = [name, "--seed", str(seed)] + (["--quick"] if quick else [])
+        argv = [name, "--seed", str(seed), "--crowd", crowd] + (["--quick"] if quick else [])
         if out:
             argv += ["--out", out]
         main(argv, prog="manage.py reproduce")
