@@ -1,5 +1,7 @@
-// The rate kind's task page: draws each model with grid.js and collects one 1..5 rating
-// per model. On submit the answer {ratings: {model_id: n}} goes into #hit-answer as JSON.
+// The rate and compare kinds' task page: draws each model with grid.js and collects one
+// 1..5 rating per model. On submit the answer {ratings: {model_id: n}} goes into #hit-answer
+// as JSON. A box with data-grid-from="<json script id>" (the compare kind's "Your model")
+// is drawn too and takes no rating.
 import { drawGrid, isGrid } from "./grid.js";
 
 const WORDS = { 1: "poor", 2: "fair", 3: "good", 4: "very good", 5: "excellent" };
@@ -21,6 +23,12 @@ function init(root) {
     const box = root.querySelector(`.rate-grid[data-index="${i}"]`);
     if (box && isGrid(m.grid)) drawGrid(box, m.grid, { label: `Model ${i + 1}` });
   });
+
+  for (const box of root.querySelectorAll("[data-grid-from]")) {
+    const source = document.getElementById(box.dataset.gridFrom);
+    const grid = source ? JSON.parse(source.textContent) : null;
+    if (isGrid(grid)) drawGrid(box, grid, { label: box.getAttribute("aria-label") || "" });
+  }
 
   restore();
   items.forEach((_, i) => show(i, ratings[i]));

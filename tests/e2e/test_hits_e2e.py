@@ -179,3 +179,38 @@ def test_worker_rates_ten_models(page):
     expected = {m["id"]: 1 + i % 5 for i, m in enumerate(models)}
     expected["assignment:109"] = 5
     assert assignment.answer == {"ratings": expected}
+
+
+@pytest.mark.parametrize("width", [1280, 390])
+def test_worker_compares_three_candidates_with_their_model_beside_them(page, width):
+    page.set_viewport_size({"width": width, "height": 900})
+    requester = requester_create(username="rita", password=PASSWORD)
+    worker = UserFactory(username="una")
+    kind_payload = {
+        "class_name": "snake",
+        "question": "imitation",
+        "reference": [3 if 36 <= i < 41 else 0 for i in range(81)],
+        "models": [
+            {"id": name, "grid": [3 if 36 <= i < 36 + n else 0 for i in range(81)]}
+            for name, n in (("d", 2), ("sd", 4), ("vd", 5))
+        ],
+    }
+    _campaign(
+        requester, kind="compare", title="Which imitates best", config={}, payloads=[kind_payload]
+    )
+    login(page, "una", PASSWORD)
+    _accept(page, "Which imitates best")
+    expect(page.locator(".kind-header")).to_contain_text("imitates your model best")
+    # your model (5 green blocks) is drawn beside the three candidates
+    expect(page.locator(".compare-reference .grid-cell")).to_have_count(81)
+    assert page.locator(".compare-reference .rate-grid").get_attribute("aria-label") == (
+        "Your model: 5 green"
+    )
+    expect(page.locator(".rate-model")).to_have_count(3)
+    for i, value in enumerate((1, 3, 5)):
+        page.locator(f"label[for='rate-{i}-{value}']").click()
+    page.screenshot(path=f"{SHOTS}/hits_compare_{width}.png", full_page=True)
+    page.click("#hit-submit")
+    page.wait_for_url("**/hits/")
+    assignment = Assignment.objects.get(worker=worker)
+    assert assignment.answer == {"ratings": {"d": 1, "sd": 3, "vd": 5}}
