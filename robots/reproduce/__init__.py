@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from robots.reproduce import seed000, seed001, seed002
 from robots.reproduce.base import CROWDS, Outcome, Progress
+
+__all__ = ["CROWDS", "DEFAULT_OUT", "EXPERIMENTS", "ON_PLATFORM", "run"]
 
 Experiment = Callable[..., Outcome]
 
@@ -28,6 +31,8 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 
 DEFAULT_OUT = Path("var/reproduce")
+#: Experiments whose people can answer through the platform's HIT pages (``--platform``).
+ON_PLATFORM = ("seed000-fig8",)
 
 
 def run(
@@ -38,6 +43,7 @@ def run(
     out_dir: Path = DEFAULT_OUT,
     progress: Progress | None = None,
     crowd: str = "calibrated",
+    collect: Any = None,
 ) -> Outcome:
     """Run experiment ``name`` with the ``crowd`` of :data:`CROWDS`; writes its JSON and PNG
     into ``out_dir`` (``NAME.json``; ``NAME-harsh.json`` for the harsher crowd)."""
@@ -46,6 +52,8 @@ def run(
         raise KeyError(f"unknown experiment {name!r}; choose one of: {known}")
     if crowd not in CROWDS:
         raise KeyError(f"unknown crowd {crowd!r}; choose one of: {', '.join(CROWDS)}")
+    if collect is not None and name not in ON_PLATFORM:
+        raise KeyError(f"only {', '.join(ON_PLATFORM)} can be answered on the platform")
     out_dir = out_dir if crowd == "calibrated" else out_dir / crowd
     out_dir.mkdir(parents=True, exist_ok=True)
     outcome = EXPERIMENTS[name](
@@ -54,6 +62,7 @@ def run(
         out_dir=out_dir,
         progress=progress or (lambda message: None),
         crowd=crowd,
+        **({"collect": collect} if collect is not None else {}),
     )
     if crowd != "calibrated":
         outcome.title += f" -- {crowd} crowd"

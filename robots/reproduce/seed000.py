@@ -21,6 +21,8 @@ those rows compare the orderings (``yes``/``no``) and give our values beside the
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -229,22 +231,39 @@ def _likert(latent: np.ndarray) -> np.ndarray:
     return 1 + np.searchsorted(np.array([-1.5, -0.5, 0.5, 1.5]), latent)
 
 
-def fig8(
-    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
-) -> Outcome:
-    from scipy.stats import f_oneway
+@dataclass
+class StudyQuestion:
+    """One survey page of Experiment 3: a participant, a class, a survey and the three
+    candidates, with what the simulated participant answers."""
 
+    participant: int
+    class_name: str
+    survey: str  # "representation" | "imitation"
+    reference: list[int]  # the participant's own model
+    candidates: dict[str, list[int]]  # method -> grid
+    simulated: dict[str, int]  # method -> rating 1..5
+
+
+#: ``collect(questions) -> [{method: rating}]``, one dict per question, in order: by default
+#: the simulated participants' answers as they are; ``manage.py reproduce seed000-fig8
+#: --platform`` posts them as compare HITs and reads the ratings back from the platform.
+Collect = Callable[[list[StudyQuestion]], list[dict[str, int]]]
+
+
+def _in_code(questions: list[StudyQuestion]) -> list[dict[str, int]]:
+    return [dict(q.simulated) for q in questions]
+
+
+def study_questions(seed: int, quick: bool, crowd: str = "calibrated") -> list[StudyQuestion]:
+    """Experiment 3's survey pages with the simulated participants' answers."""
     n = 30 if quick else 100
     participants = 5 if quick else 11
-    progress(f"fig8: {participants} participants x {len(EIGHT)} models, d / sd / vd candidates")
     demos, sat = _crowd(seed, n, EIGHT, crowd)
     users = local_demonstrations(participants, classes=EIGHT, random_state=seed + 3)
     rng = np.random.default_rng(seed + 4)
     leniency = rng.normal(0.0, 0.5, participants)
     q = (demos.quality - demos.quality.mean()) / (demos.quality.std() or 1.0)
-    ratings: dict[str, dict[str, list[int]]] = {
-        s: {m: [] for m in ("d", "sd", "vd")} for s in ("representation", "imitation")
-    }
+    out: list[StudyQuestion] = []
     for p in range(participants):
         for cls in EIGHT:
             rows = np.flatnonzero(demos.classes == cls)
@@ -256,11 +275,41 @@ def fig8(
                 "vd": int(rank(grids, "vd", z=z).order[0]),
             }
             v = normalised_visual_distance(grids, z)
+            answers: dict[str, dict[str, int]] = {"representation": {}, "imitation": {}}
             for method, pick in picks.items():
                 rep = q[rows][pick] + leniency[p] + rng.normal(0.0, 0.8)
                 imi = 1.5 - 4.0 * v[pick] + 0.3 * q[rows][pick] + leniency[p] + rng.normal(0.0, 0.8)
-                ratings["representation"][method].append(int(_likert(np.array([rep]))[0]))
-                ratings["imitation"][method].append(int(_likert(np.array([imi]))[0]))
+                answers["representation"][method] = int(_likert(np.array([rep]))[0])
+                answers["imitation"][method] = int(_likert(np.array([imi]))[0])
+            candidates = {m: [int(c) for c in grids[i]] for m, i in picks.items()}
+            for survey in ("representation", "imitation"):
+                out.append(
+                    StudyQuestion(p, cls, survey, [int(c) for c in z], candidates, answers[survey])
+                )
+    return out
+
+
+def fig8(
+    *,
+    seed: int,
+    quick: bool,
+    out_dir: Path,
+    progress: Progress,
+    crowd: str = "calibrated",
+    collect: Collect | None = None,
+) -> Outcome:
+    from scipy.stats import f_oneway
+
+    questions = study_questions(seed, quick, crowd)
+    participants = len({q.participant for q in questions})
+    progress(f"fig8: {participants} participants x {len(EIGHT)} models, d / sd / vd candidates")
+    answered = (collect or _in_code)(questions)
+    ratings: dict[str, dict[str, list[int]]] = {
+        s: {m: [] for m in ("d", "sd", "vd")} for s in ("representation", "imitation")
+    }
+    for question, answer in zip(questions, answered, strict=True):
+        for method, value in answer.items():
+            ratings[question.survey][method].append(int(value))
     summary: dict[str, Any] = {}
     rows_out = []
     for survey, by_method in ratings.items():
@@ -302,8 +351,8 @@ def fig8(
         "seed000-fig8",
         "Experiment 3: users' ratings of the d, sd and vd candidates (seed 000 Fig. 8)",
         rows_out,
-        data=summary,
         files=[str(figure)],
+        data={**summary, "answered_on": "platform" if collect else "in code"},
         assumptions=ASSUMPTIONS
         + [
             "participants know their own model's class (the study's goal inference is "

@@ -110,3 +110,28 @@ def test_a_harsher_crowd_is_reported_beside_the_calibrated_one(tmp_path):
 def test_an_unknown_crowd_is_refused(tmp_path):
     with pytest.raises(KeyError, match="calibrated"):
         run("seed002-table1", quick=True, out_dir=tmp_path, crowd="angry")
+
+
+@pytest.mark.django_db
+def test_experiment_3_answered_through_compare_hits_gives_the_figure_from_the_database(
+    tmp_path, capsys
+):
+    from hits.models import HIT, Assignment, Campaign
+
+    call_command("reproduce", "seed000-fig8", "--quick", "--platform", "--out", str(tmp_path))
+    campaign = Campaign.objects.get(kind="compare")
+    pages = 5 * 8 * 2  # quick: 5 participants x 8 classes x 2 surveys
+    assert HIT.objects.filter(campaign=campaign).count() == pages
+    assert Assignment.objects.filter(hit__campaign=campaign, status="approved").count() == pages
+    one = Assignment.objects.filter(hit__campaign=campaign).first()
+    assert one.worker.username.startswith("study-participant-")
+    assert set(one.answer["ratings"]) == {"d", "sd", "vd"}
+    stored = json.loads((tmp_path / "seed000-fig8.json").read_text())
+    assert stored["data"]["answered_on"] == "platform"
+    in_code = run("seed000-fig8", quick=True, out_dir=tmp_path / "code")
+    assert in_code.data["representation"]["mean"] == stored["data"]["representation"]["mean"]
+
+
+def test_only_experiment_3_can_be_answered_on_the_platform():
+    with pytest.raises(CommandError, match="seed000-fig8"):
+        call_command("reproduce", "seed001-glove", "--platform")
