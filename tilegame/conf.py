@@ -9,8 +9,8 @@ TILEGAME_REQUESTS_PER_GAME      2        open label requests per session
 TILEGAME_HONEYPOTS_PER_GAME     1        ground-truth images disguised as unknown
 TILEGAME_MIN_ATTRIBUTES         2        a group needs this many playable attributes
 TILEGAME_TILE_SIZE              128      atlas tile side in pixels
-TILEGAME_ACTIONS_PER_SECOND     3        plausibility: verified actions may not exceed
-TILEGAME_ACTION_BURST           40       burst + rate x seconds since the session began
+TILEGAME_ACTIONS_PER_SECOND     3        move budget: a token bucket refilled at this rate
+TILEGAME_ACTION_BURST           40       ... holding at most this many actions (no banking)
 TILEGAME_MAX_ACTIONS_PER_BATCH  500      actions in one submission (400 above)
 TILEGAME_MAX_REFUSALS           10       refused submissions before the session closes
 TILEGAME_START_LEVEL_CAP        3        a session starts at min(highest level, cap)

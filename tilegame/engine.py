@@ -156,6 +156,7 @@ from tilegame.engine_state import (
     level_info,
     level_row,
     mulberry32,
+    normalise_action,
     state_from_json,
     state_to_json,
 )
@@ -183,6 +184,7 @@ __all__ = [
     "level_info",
     "mulberry32",
     "new_game",
+    "normalise_action",
     "replay",
     "state_from_json",
     "state_to_json",

@@ -191,6 +191,32 @@ def as_int(value: object) -> int | None:
     return None
 
 
+# Integral floats up to this size are integers in both engines (JS numbers are exact there).
+_EXACT = 2**53
+
+
+def normalise_action(value: Any) -> Any:
+    """``value`` with every integral float (``3.0``) as an integer (``3``), at any depth.
+
+    Both engines take ``3.0`` for ``3``; storing what was sent would keep ``3.0`` in the
+    verified log and refuse a later resubmission that says ``3`` (``history_mismatch``).
+    A float that is not integral (``2.5``, NaN, infinite, beyond 2**53) raises
+    ``ReplayError("bad_action")``; booleans, strings and ``None`` are kept as they are.
+    """
+    kind = type(value)
+    if kind is int or kind is str or kind is bool or value is None:
+        return value
+    if kind is float:
+        if not (value.is_integer() and abs(value) <= _EXACT):  # NaN and inf are not integral
+            raise ReplayError("bad_action", f"{value!r} is not an integer")
+        return int(value)
+    if isinstance(value, dict):
+        return {k: normalise_action(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [normalise_action(v) for v in value]
+    return value
+
+
 def check_tiles(tiles: object) -> list[int]:
     if not isinstance(tiles, list | tuple) or not 1 <= len(tiles) <= MAX_TILES:
         raise ReplayError("bad_tileset", f"a list of 1..{MAX_TILES} codes")

@@ -31,7 +31,8 @@ class GameSession(models.Model):
     The verified state (the engine's tile codes, the attribute behind each code, the last
     verified state as canonical JSON, how many actions are verified and their digest,
     mirrored numbers for queries, the refusal counter, the atlas) is written only while
-    the row is locked. ``last_activity_at`` is bumped on every accepted proof; the label
+    the row is locked. ``action_budget`` / ``action_budget_at`` are the move budget, a
+    token bucket (:func:`tilegame.services.action_budget`). ``last_activity_at`` is bumped on every accepted proof; the label
     system counts a player as active while a session of theirs is active and touched.
     """
 
@@ -77,6 +78,13 @@ class GameSession(models.Model):
     )
     xp = models.PositiveIntegerField(default=0)
     refusals = models.PositiveIntegerField(default=0)
+    action_budget = models.FloatField(
+        default=0.0,
+        help_text="Actions the session may still send, as of action_budget_at (token bucket).",
+    )
+    action_budget_at = models.DateTimeField(
+        null=True, blank=True, help_text="When action_budget was last updated (empty: full)."
+    )
     closed_reason = models.CharField(
         max_length=16, choices=Closed.choices, default=Closed.OPEN, blank=True
     )

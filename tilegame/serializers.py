@@ -5,7 +5,7 @@ from __future__ import annotations
 from rest_framework import serializers
 
 from crowdplatform.core.api import RejectUnknownFields
-from tilegame import conf
+from tilegame import conf, engine
 
 # No session gets anywhere near this many actions; a larger ``start`` could not even be
 # stored with a refusal (it was a 500 before this bound).
@@ -38,7 +38,19 @@ class MovesSerializer(RejectUnknownFields, serializers.Serializer):
         limit = conf.max_actions_per_batch()
         if len(value) > limit:
             raise serializers.ValidationError(f"Send at most {limit} actions at once.")
-        return value
+        return normalised_actions(value)
+
+
+def normalised_actions(actions: list) -> list:
+    """The actions as they are stored: integral floats as integers (``3.0`` is ``3``); a
+    number that is not an integer is a 400 naming the action."""
+    out = []
+    for k, action in enumerate(actions):
+        try:
+            out.append(engine.normalise_action(action))
+        except engine.ReplayError as exc:
+            raise serializers.ValidationError(f"Action {k}: {exc.detail}.") from exc
+    return out
 
 
 class AtlasSerializer(serializers.Serializer):

@@ -28,9 +28,10 @@ Move submission (:func:`game_moves_submit`), the protocol
        (422 ``wrong_seed``); ``start > V`` is a gap (409 ``out_of_sync``, not counted);
     2. actions before V must equal the verified log (422 ``history_mismatch``); if
        nothing is new, the call is a no-op (idempotent) and changes nothing;
-    3. plausibility: V + new actions <= ``TILEGAME_ACTION_BURST`` (40) +
-       ``TILEGAME_ACTIONS_PER_SECOND`` (3) x seconds since the session was created
-       (429 ``too_fast``);
+    3. plausibility: the new actions must fit the session's move budget, a token bucket
+       (:func:`action_budget`): it holds at most ``TILEGAME_ACTION_BURST`` (40) actions,
+       refills at ``TILEGAME_ACTIONS_PER_SECOND`` (3) per second and every accepted
+       action spends one, so idle time is not banked (429 ``too_fast``, nothing spent);
     4. only the new actions are replayed, from the stored state (cost proportional to
        them): an illegal action is refused with the engine's code (422, ``index`` into the
        submitted list); the digest after them must equal the client's (422
@@ -340,12 +341,13 @@ def _check(
         if start + len(actions) == verified and digest != session.digest:
             raise MoveRefused("digest_mismatch", "The digest does not match the verified state.")
         return [], None, []
-    elapsed = max((now - session.created_at).total_seconds(), 0.0)
-    allowed = conf.action_burst() + conf.actions_per_second() * elapsed
-    if verified + len(tail) > allowed:
+    budget = action_budget(session, now)
+    if len(tail) > budget + 1e-9:
         raise MoveTooFast(
             "too_fast",
-            f"{verified + len(tail)} actions in {elapsed:.0f} s is more than a person plays.",
+            f"{len(tail)} new actions at once is more than a person plays: the budget "
+            f"allows {int(budget + 1e-9)} now, refilling at {conf.actions_per_second():g} "
+            f"per second up to {conf.action_burst()}.",
         )
     try:
         state, results = engine.replay(
@@ -362,6 +364,18 @@ def _check(
             "digest_mismatch", "The digest after these actions is not the server's replay."
         )
     return tail, state, [dict(r) for r in results]
+
+
+def action_budget(session: GameSession, now: datetime) -> float:
+    """The actions ``session`` may send at ``now``: a token bucket of
+    ``TILEGAME_ACTION_BURST`` tokens refilled at ``TILEGAME_ACTIONS_PER_SECOND`` and never
+    above the burst, so idle time cannot be banked. A new session's bucket is full
+    (``action_budget_at`` empty); every accepted batch spends one token per new action."""
+    burst = float(conf.action_burst())
+    if session.action_budget_at is None:
+        return burst
+    idle = max((now - session.action_budget_at).total_seconds(), 0.0)
+    return min(burst, session.action_budget + conf.actions_per_second() * idle)
 
 
 def _claims(
@@ -517,6 +531,8 @@ def _apply(
         "matches": state.matches,
         "labels_matched": session.labels_matched + predicted,
         "xp": session.xp + xp,
+        "action_budget": action_budget(session, now) - len(tail),
+        "action_budget_at": now,
         "last_activity_at": now,
         "updated_at": now,
     }
@@ -649,6 +665,10 @@ def game_moves_submit(
         The submission does not replay; only the refusal was recorded.
     """
     now = now or timezone.now()
+    try:  # stored as the engine reads them: 3.0 is 3 (the API has done this already)
+        actions = [engine.normalise_action(a) for a in actions]
+    except engine.ReplayError as exc:
+        raise InvalidInput(f"An action holds {exc.detail}.", field="actions") from exc
     body = {"seed": seed, "start": start, "actions": actions, "digest": digest}
     snap = session_for_moves(player=player, session_id=session_id)
     if snap is None:

@@ -6,7 +6,8 @@ cookie as ``X-CSRFToken`` on every POST, exactly as ``docs/protocols/proof-of-pl
 asks of a third-party client. It creates sessions with ``POST /api/v1/game/sessions/``,
 cuts the session's atlas into tiles to see what the unknown tiles show, plays with the
 engine and sends Proof-of-Play batches to ``.../moves/`` at the pace the server allows
-(``TILEGAME_ACTION_BURST`` + ``TILEGAME_ACTIONS_PER_SECOND`` x session age). The robot
+(the session's move budget: a token bucket of ``TILEGAME_ACTION_BURST`` actions refilled
+at ``TILEGAME_ACTIONS_PER_SECOND``, which each player mirrors). The robot
 posts its label requests and polls them with :class:`robots.client.Client`.
 
 :func:`run_mix` runs one population mix against one attribute group:
@@ -163,7 +164,10 @@ class CrowdConfig:
 
     ``burst`` and ``actions_per_second`` must be the server's ``TILEGAME_ACTION_BURST``
     and ``TILEGAME_ACTIONS_PER_SECOND``: players never send more than that allows.
-    ``pace`` is the share of that rate a player uses.
+    ``pace`` is the share of that rate a player uses: each player keeps its own copy of
+    the session's token bucket (full at the start, refilled at ``pace`` x the rate, never
+    above the burst, spent by every verified action), so it never sends more than the
+    server's bucket holds.
     """
 
     players: int = 10
@@ -240,7 +244,8 @@ class Member:
         self.accounts = 0
         self.refused_signups = 0
         self.game: Game | None = None
-        self.started = 0.0
+        self.tokens = 0.0  # this player's copy of the session's move budget
+        self.tokens_at = 0.0
         self.trained = False
         self.first_playing_id = 0
         self.tally = _Tally()
@@ -273,7 +278,7 @@ class Member:
             )
             return False
         self.game = self._game(payload)
-        self.started = time.monotonic()
+        self.tokens, self.tokens_at = float(self.config.burst), time.monotonic()
         self.tally.sessions += 1
         return True
 
@@ -308,11 +313,13 @@ class Member:
             return False
         game = self.game
         assert game is not None
-        allowed = int(
-            self.config.burst
-            + self.config.actions_per_second * self.config.pace * (now - self.started)
+        self.tokens = min(
+            float(self.config.burst),
+            self.tokens
+            + self.config.actions_per_second * self.config.pace * max(now - self.tokens_at, 0.0),
         )
-        room = min(allowed - 1 - game.verified, self.config.max_batch)
+        self.tokens_at = now
+        room = min(int(self.tokens) - 1, self.config.max_batch)
         if room < min(self.config.batch, self.config.burst - 1):
             return False
         if not game.play(room):
@@ -327,6 +334,9 @@ class Member:
         self.tally.batches += 1
         if status == 200:
             self.tally.actions += len(game.actions)
+            # spent; the refill while the request ran is not counted (the server's bucket
+            # restarts when it records the batch)
+            self.tokens, self.tokens_at = self.tokens - len(game.actions), time.monotonic()
             for tile, attribute in matches:
                 fact = game.facts.get(tile)
                 if fact is None:

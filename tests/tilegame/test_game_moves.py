@@ -231,9 +231,11 @@ def test_too_many_actions_for_the_time_elapsed_are_refused(player, settings):
     before = _snapshot(player.id)
     _assert_refused(player, player.submit(), 429, "too_fast", before, 1)
     GameSession.objects.filter(pk=player.id).update(
-        created_at=timezone.now() - timedelta(seconds=10)
+        action_budget=0, action_budget_at=timezone.now() - timedelta(seconds=10)
     )
-    assert player.submit().status_code == 200  # the same moves, played over ten seconds
+    assert player.submit().status_code == 429  # the bucket holds 3, however long it waited
+    player.actions = player.actions[:3]
+    assert player.submit().status_code == 200  # three fit
 
 
 def test_a_lost_level_ends_the_session_and_later_moves_are_refused(player, worker):
