@@ -322,11 +322,33 @@ APP_SETTINGS: list[Setting] = [
     Setting(
         "TILEGAME_HONEYPOTS_PER_GAME",
         int,
-        1,
-        "Ground-truth images disguised as unknown per session.",
+        2,
+        "Honeypots (held-back ground truth shown as unknown) per session of a player past "
+        "the training levels; request slots left empty are filled with more.",
         env="TILEGAME_HONEYPOTS_PER_GAME",
-        minimum=0,
+        minimum=1,
         maximum=20,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_HONEYPOTS_IN_TRAINING",
+        int,
+        1,
+        "Honeypots per session that starts on a training level (a new player's).",
+        env="TILEGAME_HONEYPOTS_IN_TRAINING",
+        minimum=1,
+        maximum=20,
+        group="Game",
+    ),
+    Setting(
+        "TILEGAME_HONEYPOT_SHARE",
+        float,
+        0.25,
+        "Share of each attribute's ground truth held back for honeypots (never shown as a "
+        "known tile): ceil(share x n), at least 1 and at most n - 1.",
+        env="TILEGAME_HONEYPOT_SHARE",
+        minimum=0.0,
+        maximum=0.9,
         group="Game",
     ),
     Setting(

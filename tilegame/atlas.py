@@ -11,8 +11,15 @@ Caching, two layers:
   Django's cache under the source image's SHA-256, the box and the size;
 * the atlas is stored once in the default storage under
   ``tilegame/atlas/<key[:2]>/<key>.webp`` (lossless; ``.png`` where that is smaller), where ``key`` is the SHA-256 of the tile list
-  (image SHA-256 and box of every tile, in order), the size and the layout version: the
-  same tiles in the same order reuse the same file. The name reveals no label or client.
+  (image SHA-256 and box of every tile, in order), the size, the layout version and the
+  session's variant: the same tiles in the same order with the same variant reuse the
+  same file. The name reveals no label or client.
+
+Per session (``variant``), every tile is re-drawn with a small perturbation
+(:func:`tile_perturb`: a sub-pixel shift of its box and the lowest bit of 1 % of its
+colour values flipped), so the same image never has the same pixels in two sessions: a
+client cannot tell a honeypot (held-back ground truth) from a request by remembering the
+hashes of tiles it saw before.
 """
 
 from __future__ import annotations
@@ -21,9 +28,11 @@ import hashlib
 import io
 import json
 import math
+import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 from django.core.cache import cache
 from django.core.files.base import ContentFile
 from django.core.files.storage import default_storage
@@ -64,10 +73,36 @@ def atlas_layout(count: int) -> tuple[int, int]:
     return columns, max(1, math.ceil(count / columns))
 
 
-def atlas_key(labels: Sequence[Label], tile_size: int) -> str:
+def atlas_key(labels: Sequence[Label], tile_size: int, variant: int | None = None) -> str:
     parts = [[label.image.sha256, label.bbox] for label in labels]
-    text = json.dumps([LAYOUT_VERSION, tile_size, parts], separators=(",", ":"))
+    text = json.dumps([LAYOUT_VERSION, tile_size, parts, variant], separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+#: Largest shift of each edge of a perturbed tile, in pixels (sub-pixel, resampled).
+JITTER = 1.5
+#: Share of a perturbed tile's colour values whose lowest bit is flipped.
+NOISE_SHARE = 0.01
+
+
+def tile_perturb(tile: PILImage.Image, rng: random.Random) -> PILImage.Image:
+    """``tile`` re-drawn for one session: resampled from a box whose edges move by up to
+    :data:`JITTER` pixels (sub-pixel) and with the lowest bit of :data:`NOISE_SHARE` of
+    its colour values flipped. Invisible (a mean change of about one grey level), but no
+    two sessions show the same pixels, so a tile's hash says nothing about earlier ones."""
+    size = tile.width
+    box = (
+        rng.uniform(0, JITTER),
+        rng.uniform(0, JITTER),
+        size - rng.uniform(0, JITTER),
+        size - rng.uniform(0, JITTER),
+    )
+    moved = tile.resize((size, tile.height), PILImage.Resampling.BICUBIC, box=box)
+    values = np.array(moved, dtype=np.uint8)
+    flat = values.reshape(-1)
+    gen = np.random.default_rng(rng.getrandbits(64))
+    flat[gen.choice(flat.size, max(1, int(flat.size * NOISE_SHARE)), replace=False)] ^= 1
+    return PILImage.fromarray(values, "RGB")
 
 
 def tile_fit(image_file, bbox: Sequence[int], size: int) -> PILImage.Image:
@@ -117,10 +152,14 @@ def atlas_encode(sheet: PILImage.Image) -> tuple[str, bytes]:
     return "png", png.getvalue()
 
 
-def atlas_build(*, labels: Sequence[Label], tile_size: int) -> Atlas:
-    """The atlas of ``labels`` (in tile order), built and stored unless it exists."""
+def atlas_build(*, labels: Sequence[Label], tile_size: int, variant: int | None = None) -> Atlas:
+    """The atlas of ``labels`` (in tile order), built and stored unless it exists.
+
+    With ``variant`` (the game passes a fresh random number per session) every tile is
+    :func:`tile_perturb`-ed with a generator seeded by it: the same images in another
+    session give other pixels (and another file)."""
     columns, rows = atlas_layout(len(labels))
-    key = atlas_key(labels, tile_size)
+    key = atlas_key(labels, tile_size, variant)
     base = f"tilegame/atlas/{key[:2]}/{key}"
     cache_key = f"tilegame:atlas:{key}"
     stored = cache.get(cache_key)
@@ -131,8 +170,11 @@ def atlas_build(*, labels: Sequence[Label], tile_size: int) -> Atlas:
         )
     if stored is None:
         sheet = PILImage.new("RGB", (columns * tile_size, rows * tile_size), "white")
+        rng = random.Random(variant) if variant is not None else None
         for i, label in enumerate(labels):
             tile = _tile_image(label, tile_size)
+            if rng is not None:
+                tile = tile_perturb(tile, rng)
             sheet.paste(tile, ((i % columns) * tile_size, (i // columns) * tile_size))
         ext, data = atlas_encode(sheet)
         stored = default_storage.save(f"{base}.{ext}", ContentFile(data))

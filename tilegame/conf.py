@@ -6,7 +6,9 @@ setting                         default  meaning
 TILEGAME_ATTRIBUTES_PER_GAME    5        a_g, attributes per session (seed 001 §4.1)
 TILEGAME_IMAGES_PER_ATTRIBUTE   5        known images per attribute
 TILEGAME_REQUESTS_PER_GAME      2        open label requests per session
-TILEGAME_HONEYPOTS_PER_GAME     1        ground-truth images disguised as unknown
+TILEGAME_HONEYPOTS_PER_GAME     2        honeypots per session past the training levels
+TILEGAME_HONEYPOTS_IN_TRAINING  1        honeypots per session starting in training
+TILEGAME_HONEYPOT_SHARE         0.25     ground truth held back per attribute for them
 TILEGAME_MIN_ATTRIBUTES         2        a group needs this many playable attributes
 TILEGAME_TILE_SIZE              128      atlas tile side in pixels
 TILEGAME_ACTIONS_PER_SECOND     3        move budget: a token bucket refilled at this rate
@@ -36,7 +38,15 @@ def requests_per_game() -> int:
 
 
 def honeypots_per_game() -> int:
-    return int(settings.TILEGAME_HONEYPOTS_PER_GAME)
+    return max(int(settings.TILEGAME_HONEYPOTS_PER_GAME), 1)
+
+
+def honeypots_in_training() -> int:
+    return max(int(settings.TILEGAME_HONEYPOTS_IN_TRAINING), 1)
+
+
+def honeypot_share() -> float:
+    return min(max(float(settings.TILEGAME_HONEYPOT_SHARE), 0.0), 0.9)
 
 
 def min_attributes() -> int:

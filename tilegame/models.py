@@ -13,6 +13,8 @@
   honeypot reliability of one player.
 * **HoneypotResult** -- one match of a honeypot tile: what the player claimed and whether
   it was the ground truth.
+* **HeldBackLabel** -- a ground-truth label held back for honeypots (never a known tile);
+  **HoneypotPool** -- a group seen from that pool, for the admin's warnings.
 """
 
 from __future__ import annotations
@@ -219,6 +221,11 @@ class PlayerStats(models.Model):
     total_score = models.PositiveBigIntegerField(default=0)
     best_score = models.PositiveIntegerField(default=0)
     matches = models.PositiveIntegerField(default=0, help_text="Matches recorded on requests.")
+    images_labelled = models.PositiveIntegerField(
+        default=0,
+        help_text="Unknown tiles matched (requests and honeypots alike): the one counter "
+        "the player sees.",
+    )
     honeypot_seen = models.PositiveIntegerField(default=0)
     honeypot_correct = models.PositiveIntegerField(default=0)
     reliability = models.FloatField(
@@ -274,7 +281,41 @@ class HoneypotResult(models.Model):
         return f"honeypot {self.label_id} by {self.player}: {'right' if self.correct else 'wrong'}"
 
 
+class HeldBackLabel(models.Model):
+    """A ground-truth label held back for honeypots: never drawn as a known tile.
+
+    The pool of a group (:func:`tilegame.services.honeypot_pool_fill`): per attribute with
+    ``n >= 2`` ground-truth labels, ``min(n - 1, max(1, ceil(TILEGAME_HONEYPOT_SHARE x n)))``
+    of them, chosen among those never shown as known tiles. A label stays in the pool
+    once it is there (only ground-truth labels are drawn from it).
+    """
+
+    label = models.OneToOneField(
+        Label, on_delete=models.CASCADE, primary_key=True, related_name="held_back"
+    )
+    group = models.ForeignKey(AttributeGroup, on_delete=models.CASCADE, related_name="+")
+    attribute = models.ForeignKey(Attribute, on_delete=models.CASCADE, related_name="+")
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["group_id", "attribute_id", "label_id"]
+        indexes = [models.Index(fields=["group", "attribute"], name="tilegame_heldback_group_idx")]
+
+    def __str__(self) -> str:
+        return f"label {self.label_id} held back for honeypots"
+
+
+class HoneypotPool(AttributeGroup):
+    """An attribute group seen from its honeypot pool (the admin's warnings)."""
+
+    class Meta:
+        proxy = True
+        verbose_name = "honeypot pool"
+
+
 __all__ = [
+    "HeldBackLabel",
+    "HoneypotPool",
     "GameSession",
     "HoneypotResult",
     "MoveBatch",

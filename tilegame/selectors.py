@@ -3,17 +3,20 @@ client resyncs from, the leaderboard and the profile section.
 
 A player sees only their own sessions: anyone else's is "not found". Nothing read here
 for a player names a label, an image or a robot client: unknown and honeypot tiles are
-the same opaque kind of token, and tiles appear in a random order.
+the same opaque kind of token, tiles appear in a random order, and the player's counters
+move alike for both (``images_labelled``). The honeypot pool (which ground-truth labels
+are held back from the known tiles) is read here too.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
 from django.db import connections, router
-from django.db.models import F, Q, QuerySet, Window
+from django.db.models import Count, F, Q, QuerySet, Window
 from django.db.models.functions import RowNumber
 
 from crowdplatform.labels.models import AttributeGroup, Label
@@ -25,7 +28,7 @@ from crowdplatform.labels.services.matches import (
 )
 from tilegame import conf, engine
 from tilegame.atlas import Atlas
-from tilegame.models import GameSession, PlayerStats, SessionTile
+from tilegame.models import GameSession, HeldBackLabel, PlayerStats, SessionTile
 
 
 def group_is_playable(group: AttributeGroup) -> bool:
@@ -37,6 +40,88 @@ def playable_groups() -> list[AttributeGroup]:
     """Platform groups a session may be drawn from when the player names none."""
     groups = AttributeGroup.objects.filter(owner__isnull=True).order_by("name", "id")
     return [g for g in groups if group_is_playable(g)]
+
+
+# --- the honeypot pool (separate functions: the label system's gates compose with them) ---
+
+
+def honeypot_pool_target(ground_truth: int) -> int:
+    """How many of an attribute's ``ground_truth`` labels are held back for honeypots:
+    ``ceil(TILEGAME_HONEYPOT_SHARE x n)``, at least 1 and at most ``n - 1`` (an attribute
+    always keeps a known tile); none with fewer than 2."""
+    if ground_truth < 2:
+        return 0
+    return min(ground_truth - 1, max(1, math.ceil(conf.honeypot_share() * ground_truth - 1e-9)))
+
+
+@dataclass(frozen=True)
+class PoolRow:
+    """One attribute's share of its group's honeypot pool."""
+
+    attribute_id: int
+    name: str
+    ground_truth: int
+    held_back: int
+
+    @property
+    def target(self) -> int:
+        return honeypot_pool_target(self.ground_truth)
+
+
+def honeypot_pool_rows(group: AttributeGroup) -> list[PoolRow]:
+    """Per attribute of ``group``: its ground-truth labels and how many are held back."""
+    gt = Q(labels__status=Label.Status.GROUND_TRUTH, labels__group=group)
+    rows = group.attributes.annotate(
+        ground_truth=Count("labels", filter=gt, distinct=True),
+        held=Count("labels", filter=gt & Q(labels__held_back__isnull=False), distinct=True),
+    ).order_by("name", "id")
+    return [PoolRow(a.pk, a.name, a.ground_truth, a.held) for a in rows]
+
+
+def honeypot_pool(group: AttributeGroup) -> dict[int, list[int]]:
+    """The group's honeypot pool: ids of held-back labels that are still ground truth, by
+    attribute id (ascending ids)."""
+    out: dict[int, list[int]] = {}
+    rows = HeldBackLabel.objects.filter(
+        group=group, label__status=Label.Status.GROUND_TRUTH
+    ).values_list("attribute_id", "label_id")
+    for attribute_id, label_id in rows.order_by("attribute_id", "label_id"):
+        out.setdefault(attribute_id, []).append(label_id)
+    return out
+
+
+def held_back_ids(group: AttributeGroup) -> set[int]:
+    """Every label of ``group`` held back for honeypots (never a known tile)."""
+    return set(HeldBackLabel.objects.filter(group=group).values_list("label_id", flat=True))
+
+
+def honeypots_for_session(start_level: int) -> int:
+    """Honeypots a session should hold: ``TILEGAME_HONEYPOTS_PER_GAME`` once the session
+    starts past the training levels, ``TILEGAME_HONEYPOTS_IN_TRAINING`` before."""
+    if start_level > engine.TRAINING_LEVELS:
+        return conf.honeypots_per_game()
+    return conf.honeypots_in_training()
+
+
+def honeypot_pool_warning(group: AttributeGroup, rows: list[PoolRow] | None = None) -> str:
+    """Why sessions of ``group`` may get fewer honeypots than they should ("" if none):
+    the pool holds fewer than a session needs, or an attribute has too little ground
+    truth to hold one back."""
+    rows = honeypot_pool_rows(group) if rows is None else rows
+    playable = [r for r in rows if r.ground_truth >= 1]
+    if not playable:
+        return ""
+    need = conf.honeypots_per_game()
+    held = sum(r.held_back for r in playable)
+    problems = []
+    if held < need:
+        problems.append(f"{held} held-back image{'s' if held != 1 else ''}, sessions need {need}")
+    thin = [r.name for r in playable if r.ground_truth < 2]
+    if thin:
+        problems.append(
+            "no honeypot possible for " + ", ".join(thin) + " (add a second ground-truth image)"
+        )
+    return "; ".join(problems)
 
 
 def sessions_of_player(*, player, status: str | None = None) -> QuerySet[GameSession]:
@@ -281,9 +366,9 @@ def player_profile(user) -> dict[str, Any]:
         "games": stats.games,
         "total_score": stats.total_score,
         "best_score": stats.best_score,
-        "matches": stats.matches,
-        "reliability": round(stats.reliability, 3),
-        "honeypot_matches": stats.honeypot_seen,
+        # one counter for requests and honeypots alike: nothing here moves differently
+        # for a honeypot (reliability and the split counters stay in the admin)
+        "images_labelled": stats.images_labelled,
         "boosters": engine.level_info(stats.level)["boosters"],
         "next_start_level": min(stats.level, conf.start_level_cap()),
         "rank": player_rank(stats),

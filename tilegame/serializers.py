@@ -168,9 +168,9 @@ class PlayerSerializer(serializers.Serializer):
     games = serializers.IntegerField()
     total_score = serializers.IntegerField()
     best_score = serializers.IntegerField()
-    matches = serializers.IntegerField()
-    reliability = serializers.FloatField()
-    honeypot_matches = serializers.IntegerField()
+    images_labelled = serializers.IntegerField(
+        help_text="Unknown tiles the player has matched (every kind alike)."
+    )
     boosters = serializers.DictField(child=serializers.IntegerField())
     next_start_level = serializers.IntegerField()
     rank = serializers.IntegerField(allow_null=True)

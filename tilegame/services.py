@@ -75,7 +75,7 @@ from random import Random, SystemRandom
 from typing import Any
 
 from django.db import connections, router, transaction
-from django.db.models import F
+from django.db.models import Exists, F, OuterRef
 from django.utils import timezone
 
 from crowdplatform.core.errors import Conflict, InvalidInput, NotFound, RateLimited, Unprocessable
@@ -94,13 +94,23 @@ from tilegame import conf, engine
 from tilegame.atlas import atlas_build
 from tilegame.models import (
     GameSession,
+    HeldBackLabel,
     HoneypotResult,
     MoveBatch,
     PlayerStats,
     RefusedSubmission,
     SessionTile,
 )
-from tilegame.selectors import MovesSnapshot, group_is_playable, playable_groups, session_for_moves
+from tilegame.selectors import (
+    MovesSnapshot,
+    group_is_playable,
+    held_back_ids,
+    honeypot_pool,
+    honeypot_pool_rows,
+    honeypots_for_session,
+    playable_groups,
+    session_for_moves,
+)
 
 
 class GameUnavailable(Conflict):
@@ -179,22 +189,80 @@ def _choose_group(group: AttributeGroup | None, rng: Random) -> AttributeGroup:
     return rng.choice(groups)
 
 
-def _draw_tiles(group: AttributeGroup, rng: Random) -> list[_Tile]:
+def honeypot_pool_fill(group: AttributeGroup) -> int:
+    """Hold back ground truth of ``group`` for honeypots until every attribute holds
+    :func:`tilegame.selectors.honeypot_pool_target` of its ground-truth labels; return
+    how many were added.
+
+    Labels never shown as a known tile come first (newest first), so ground truth added
+    later joins the pool before any session shows it; a label shown as known before the
+    pool existed is taken only when nothing else is left (once: a held-back label is
+    never drawn as known again). Called before every session is drawn (one query when
+    nothing is short); concurrent calls may both add a label (never the same one twice).
+    """
+    short = [(r, r.target - r.held_back) for r in honeypot_pool_rows(group)]
+    short = [(r, n) for r, n in short if n > 0]
+    if not short:
+        return 0
+    shown = SessionTile.objects.filter(label=OuterRef("pk"), kind=SessionTile.Kind.KNOWN)
+    rows = []
+    for row, need in short:
+        ids = (
+            Label.objects.filter(
+                group=group,
+                attribute_id=row.attribute_id,
+                status=Label.Status.GROUND_TRUTH,
+                held_back__isnull=True,
+            )
+            .annotate(shown=Exists(shown))
+            .order_by("shown", "-created_at", "-id")
+            .values_list("pk", flat=True)[:need]
+        )
+        rows += [HeldBackLabel(label_id=i, group=group, attribute_id=row.attribute_id) for i in ids]
+    HeldBackLabel.objects.bulk_create(rows, ignore_conflicts=True)
+    return len(rows)
+
+
+def _known_tiles(
+    group: AttributeGroup,
+    chosen: list[Attribute],
+    pool: dict[int, list[int]],
+    held: set[int],
+    rng: Random,
+) -> dict[Attribute, list[Label]]:
+    """Up to ``TILEGAME_IMAGES_PER_ATTRIBUTE`` known labels per chosen attribute, none of
+    them held back: a uniform sample of the rest (a sample larger by the attribute's
+    held-back labels, with those dropped)."""
+    per = conf.images_per_attribute()
+    extra = max((len(pool.get(a.pk, ())) for a in chosen), default=0)
+    drawn = ground_truth_for_game(group, chosen, per + extra, rng=rng)
+    return {a: [x for x in labels if x.pk not in held][:per] for a, labels in drawn.items()}
+
+
+def _draw_tiles(group: AttributeGroup, rng: Random, *, honeypots: int = 1) -> list[_Tile]:
+    """The session's tile set: known tiles, requests, and ``honeypots`` honeypots from the
+    held-back pool (more where request slots stay empty, so a session shows as many
+    unknown tiles whatever the queue holds); shuffled."""
+    honeypot_pool_fill(group)
+    pool = honeypot_pool(group)
+    held = held_back_ids(group)
     candidates = playable_attributes(group=group)
     chosen = rng.sample(candidates, min(conf.attributes_per_game(), len(candidates)))
-    known = ground_truth_for_game(group, chosen, conf.images_per_attribute(), rng=rng)
+    if pool and chosen and not any(a.pk in pool for a in chosen):
+        # some attribute on the board must have a honeypot to offer
+        chosen[rng.randrange(len(chosen))] = rng.choice([a for a in candidates if a.pk in pool])
+    known = _known_tiles(group, chosen, pool, held, rng)
+    chosen = [a for a in chosen if known.get(a)]
     tiles = [_Tile("known", label, attr) for attr, labels in known.items() for label in labels]
     used = {t.label.pk for t in tiles}
-    for label in open_requests_for_game(group, chosen, conf.requests_per_game(), rng=rng):
+    requests = open_requests_for_game(group, chosen, conf.requests_per_game(), rng=rng)
+    for label in requests:
         tiles.append(_Tile("unknown", label, None))
         used.add(label.pk)
-    pool = list(
-        Label.objects.filter(group=group, status__in=Label.KNOWN, attribute__in=chosen)
-        .exclude(pk__in=used)
-        .values_list("pk", flat=True)
-    )
-    honeypots = rng.sample(pool, min(conf.honeypots_per_game(), len(pool)))
-    for label in Label.objects.filter(pk__in=honeypots).select_related("image", "attribute"):
+    offered = [i for a in chosen for i in pool.get(a.pk, []) if i not in used]
+    slots = honeypots + conf.requests_per_game() - len(requests)
+    picks = rng.sample(offered, min(slots, len(offered)))
+    for label in Label.objects.filter(pk__in=picks).select_related("image", "attribute"):
         tiles.append(_Tile("honeypot", label, label.attribute))
     rng.shuffle(tiles)
     return tiles
@@ -214,13 +282,19 @@ def game_session_create(
     """A new session for ``player`` (see the module docstring for what it holds)."""
     rng = rng or SystemRandom()
     group = _choose_group(group, rng)
-    tiles = _draw_tiles(group, rng)
+    level = PlayerStats.objects.filter(player=player).values_list("level", flat=True).first()
+    honeypots = honeypots_for_session(min(level or 1, conf.start_level_cap()))
+    tiles = _draw_tiles(group, rng, honeypots=honeypots)
     public = [
         {"token": t.token} if t.kind != "known" else {"attribute": t.attribute.name} for t in tiles
     ]
     codes, names = engine.encode_tiles(public)
     by_name = {a.name: a.pk for a in group.attributes.all()}
-    atlas = atlas_build(labels=[t.label for t in tiles], tile_size=conf.tile_size())
+    atlas = atlas_build(
+        labels=[t.label for t in tiles],
+        tile_size=conf.tile_size(),
+        variant=secrets.randbits(64),  # re-encoded per session: no pixel hash repeats
+    )
     seed = secrets.randbits(32)
     now = timezone.now()
     with transaction.atomic():
@@ -420,7 +494,8 @@ _STATS_SQL = (
     "level = CASE WHEN level > %s THEN level ELSE %s END, "
     "total_score = CASE WHEN total_score + %s > 0 THEN total_score + %s ELSE 0 END, "
     "best_score = CASE WHEN best_score > %s THEN best_score ELSE %s END, "
-    "matches = matches + %s, honeypot_seen = honeypot_seen + %s, "
+    "matches = matches + %s, images_labelled = images_labelled + %s, "
+    "honeypot_seen = honeypot_seen + %s, "
     "honeypot_correct = honeypot_correct + %s, {reliability}updated_at = %s "
     "WHERE player_id = %s RETURNING xp, level"
 )
@@ -471,7 +546,16 @@ def _sql_insert(model, *rows: dict[str, Any]) -> None:
 
 
 def _stats_add(
-    player, *, xp: int, reached: int, score: int, best: int, matches: int, seen: int, right: int
+    player,
+    *,
+    xp: int,
+    reached: int,
+    score: int,
+    best: int,
+    matches: int,
+    labelled: int,
+    seen: int,
+    right: int,
 ) -> PlayerStats:
     """Add a batch to the player's statistics in one ``UPDATE … SET x = x + …``."""
     connection = _write_connection(PlayerStats)
@@ -480,7 +564,8 @@ def _stats_add(
     query = _STATS_SQL.format(  # noqa: S608 (a quoted table name; values as parameters)
         table=connection.ops.quote_name(PlayerStats._meta.db_table), reliability=reliability
     )
-    params: list[Any] = [xp, reached, reached, score, score, best, best, matches, seen, right]
+    params: list[Any] = [xp, reached, reached, score, score, best, best, matches, labelled]
+    params += [seen, right]
     if seen:
         params += [right + 1.0, seen + 2.0]
     params += [now, player.pk]
@@ -593,6 +678,7 @@ def _apply(
         score=state.total - before_total,
         best=state.total,
         matches=recorded,
+        labelled=sum(1 for r in results if r["match"]),
         seen=len(honeypots),
         right=honey_right,
     )

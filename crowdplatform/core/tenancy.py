@@ -72,6 +72,8 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "tilegame.refusedsubmission": PLATFORM,
     "tilegame.playerstats": PLATFORM,
     "tilegame.honeypotresult": PLATFORM,
+    "tilegame.heldbacklabel": PLATFORM,
+    "tilegame.honeypotpool": ("client:owner", "public:owner"),
     "learning.goalmodelversion": SHARED,
     "jobs.robotjob": ("client:client",),
 }

@@ -1,6 +1,8 @@
 """Platform admins inspect game sessions, refusals and players' reliability in the admin;
 requesters do not (players' game records are not a robot's objects; see core.tenancy)."""
 
+import re
+
 import pytest
 from django.test import Client
 
@@ -36,7 +38,35 @@ def test_a_requester_does_not_see_players_game_records(worker):
     browser.force_login(requester_create(username="req", password="correct-Horse-battery-7"))
     for page in ("playerstats", "honeypotresult", "gamesession"):
         assert browser.get(f"/admin/tilegame/{page}/").status_code == 403, page
-    assert b"/admin/tilegame/" not in browser.get("/admin/").content
+    index = browser.get("/admin/").content.decode()
+    links = set(re.findall(r'/admin/tilegame/(\w+)/', index))
+    assert links == {"honeypotpool"}  # the groups' honeypot pools, nothing of players
+
+
+def test_the_admin_warns_when_a_groups_honeypot_pool_is_too_small(robot):
+    """A requester sees each group's pool, and a warning where sessions would get fewer
+    honeypots than they should."""
+    from tests.labels.factories import ground_truth, platform_group
+
+    thin = platform_group("thin", (("a", ""), ("b", "")))
+    for name in ("a", "b"):
+        ground_truth(thin, name)  # one image each: nothing can be held back
+    rich = platform_group("rich", (("a", ""), ("b", "")))
+    for name in ("a", "b"):
+        for _ in range(4):
+            ground_truth(rich, name)
+    from tilegame.services import honeypot_pool_fill
+
+    assert honeypot_pool_fill(rich) == 2 and honeypot_pool_fill(thin) == 0
+    browser = Client()
+    browser.force_login(requester_create(username="req", password="correct-Horse-battery-7"))
+    page = browser.get("/admin/tilegame/honeypotpool/")
+    assert page.status_code == 200
+    text = page.content.decode()
+    assert "Honeypot pool of &#x27;thin&#x27; is too small" in text
+    assert "0 held-back images, sessions need 2" in text
+    assert "pool of &#x27;rich&#x27;" not in text
+    assert "a: 1/4" in text
 
 
 def test_worker_is_kept_out_of_the_game_admin(worker_client):

@@ -75,12 +75,16 @@ def test_the_atlas_is_one_image_with_every_tile_and_is_reused(worker_client, gro
         assert image.size == (atlas["width"], atlas["height"])
         assert atlas["width"] == atlas["columns"] * atlas["tile_size"]
     assert atlas["url"].endswith(name.split("/")[-1])
-    # the same tiles in the same order are compiled once
+    # the same tiles in the same order with the same variant are compiled once; the
+    # session's variant is its own (the unperturbed atlas is another file)
     session = GameSession.objects.get(pk=data["id"])
     from tilegame.atlas import atlas_build
 
     labels = [t.label for t in SessionTile.objects.filter(session=session).order_by("index")]
-    assert atlas_build(labels=labels, tile_size=atlas["tile_size"]).name == name
+    size = atlas["tile_size"]
+    first = atlas_build(labels=labels, tile_size=size, variant=7).name
+    assert atlas_build(labels=labels, tile_size=size, variant=7).name == first
+    assert name not in (first, atlas_build(labels=labels, tile_size=size).name)
 
 
 def test_tiles_are_cropped_to_their_bounding_box(worker_client, robot, settings):

@@ -108,9 +108,7 @@ def test_a_number_that_is_not_an_integer_is_a_400_naming_the_actions(player, bad
     actions = [dict(a) for a in player.actions]
     actions[1] = {"type": "chain", "cells": [[bad, 0], *actions[1]["cells"][1:]]}
     url = f"/api/v1/game/sessions/{player.id}/moves/"
-    response = player.api.post(
-        url, {**player.body(), "actions": actions}, format="json"
-    )
+    response = player.api.post(url, {**player.body(), "actions": actions}, format="json")
     assert response.status_code == 400, response.content
     assert "actions" in response.json() and "Action 1" in str(response.json()["actions"])
     assert not RefusedSubmission.objects.exists()
