@@ -39,7 +39,7 @@ def test_a_requester_does_not_see_players_game_records(worker):
     for page in ("playerstats", "honeypotresult", "gamesession"):
         assert browser.get(f"/admin/tilegame/{page}/").status_code == 403, page
     index = browser.get("/admin/").content.decode()
-    links = set(re.findall(r'/admin/tilegame/(\w+)/', index))
+    links = set(re.findall(r"/admin/tilegame/(\w+)/", index))
     assert links == {"honeypotpool"}  # the groups' honeypot pools, nothing of players
 
 
