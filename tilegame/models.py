@@ -34,7 +34,8 @@ class GameSession(models.Model):
     verified state as canonical JSON, how many actions are verified and their digest,
     mirrored numbers for queries, the refusal counter, the atlas) is written only while
     the row is locked. ``action_budget`` / ``action_budget_at`` are the move budget, a
-    token bucket (:func:`tilegame.services.action_budget`). ``last_activity_at`` is bumped on every accepted proof; the label
+    token bucket (:func:`tilegame.selectors.action_budget`). ``last_activity_at`` is
+    bumped on every accepted proof; the label
     system counts a player as active while a session of theirs is active and touched.
     """
 

@@ -13,11 +13,13 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Any
 
 from django.db import connections, router
 from django.db.models import Count, F, Q, QuerySet, Window
 from django.db.models.functions import RowNumber
+from django.utils import timezone
 
 from crowdplatform.labels.models import AttributeGroup, Label
 from crowdplatform.labels.selectors import playable_attributes
@@ -243,6 +245,18 @@ def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSn
     return MovesSnapshot(session=session, tiles=tiles, labels=labels)
 
 
+def action_budget(session: GameSession, now: datetime) -> float:
+    """The actions ``session`` may send at ``now``: a token bucket of
+    ``TILEGAME_ACTION_BURST`` tokens refilled at ``TILEGAME_ACTIONS_PER_SECOND`` and never
+    above the burst, so idle time cannot be banked. A new session's bucket is full
+    (``action_budget_at`` empty); every accepted batch spends one token per new action."""
+    burst = float(conf.action_burst())
+    if session.action_budget_at is None:
+        return burst
+    idle = max((now - session.action_budget_at).total_seconds(), 0.0)
+    return min(burst, session.action_budget + conf.actions_per_second() * idle)
+
+
 def session_tiles_public(
     session: GameSession, names: list[str] | None = None
 ) -> list[dict[str, str]]:
@@ -319,6 +333,11 @@ def session_payload(session: GameSession) -> dict[str, Any]:
         "refusals": play.refusals,
         "actions_verified": play.actions_verified,
         "digest": play.digest,
+        "move_budget": {
+            "burst": conf.action_burst(),
+            "per_second": conf.actions_per_second(),
+            "available": int(action_budget(session, timezone.now()) + 1e-9),
+        },
         "state": state,
         "created_at": session.created_at,
     }

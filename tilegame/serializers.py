@@ -80,6 +80,12 @@ class LevelInfoSerializer(serializers.Serializer):
     boosters = serializers.DictField(child=serializers.IntegerField())
 
 
+class MoveBudgetSerializer(serializers.Serializer):
+    burst = serializers.IntegerField(help_text="The most new actions one batch may hold.")
+    per_second = serializers.FloatField(help_text="How fast the budget refills.")
+    available = serializers.IntegerField(help_text="New actions the budget holds now.")
+
+
 class SessionSerializer(serializers.Serializer):
     id = serializers.IntegerField()
     status = serializers.CharField()
@@ -104,6 +110,7 @@ class SessionSerializer(serializers.Serializer):
     refusals = serializers.IntegerField()
     actions_verified = serializers.IntegerField()
     digest = serializers.CharField()
+    move_budget = MoveBudgetSerializer()
     state = serializers.DictField(help_text="The verified engine state (resync from it).")
     created_at = serializers.DateTimeField()
 

@@ -29,7 +29,7 @@ Move submission (:func:`game_moves_submit`), the protocol
     2. actions before V must equal the verified log (422 ``history_mismatch``); if
        nothing is new, the call is a no-op (idempotent) and changes nothing;
     3. plausibility: the new actions must fit the session's move budget, a token bucket
-       (:func:`action_budget`): it holds at most ``TILEGAME_ACTION_BURST`` (40) actions,
+       (:func:`tilegame.selectors.action_budget`): it holds at most ``TILEGAME_ACTION_BURST`` (40) actions,
        refills at ``TILEGAME_ACTIONS_PER_SECOND`` (3) per second and every accepted
        action spends one, so idle time is not banked (429 ``too_fast``, nothing spent);
     4. only the new actions are replayed, from the stored state (cost proportional to
@@ -103,6 +103,7 @@ from tilegame.models import (
 )
 from tilegame.selectors import (
     MovesSnapshot,
+    action_budget,
     group_is_playable,
     held_back_ids,
     honeypot_pool,
@@ -438,18 +439,6 @@ def _check(
             "digest_mismatch", "The digest after these actions is not the server's replay."
         )
     return tail, state, [dict(r) for r in results]
-
-
-def action_budget(session: GameSession, now: datetime) -> float:
-    """The actions ``session`` may send at ``now``: a token bucket of
-    ``TILEGAME_ACTION_BURST`` tokens refilled at ``TILEGAME_ACTIONS_PER_SECOND`` and never
-    above the burst, so idle time cannot be banked. A new session's bucket is full
-    (``action_budget_at`` empty); every accepted batch spends one token per new action."""
-    burst = float(conf.action_burst())
-    if session.action_budget_at is None:
-        return burst
-    idle = max((now - session.action_budget_at).total_seconds(), 0.0)
-    return min(burst, session.action_budget + conf.actions_per_second() * idle)
 
 
 def _claims(

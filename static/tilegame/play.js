@@ -4,8 +4,12 @@
 //     moves wait, and when the page is hidden;
 //   * a batch is {seed, start, actions, digest}: the unacknowledged actions from `start`
 //     (the number the server has verified) and this page's digest after them;
-//   * on a refusal (or a digest the server does not share) the page resyncs from the
-//     server's verified state (GET /api/v1/game/sessions/{id}/).
+//   * a batch holds no more than the session's move budget allows: the page keeps its own
+//     copy of the server's token bucket (`move_budget`: at most `burst` actions, refilled
+//     at `per_second`, `available` now) and waits for it to refill; a 429 too_fast keeps
+//     the moves and sends them again later;
+//   * on any other refusal (or a digest the server does not share) the page resyncs from
+//     the server's verified state (GET /api/v1/game/sessions/{id}/).
 // The board is a canvas drawn from the session's atlas; chains are drawn by dragging
 // (pointer events: mouse, pen and touch) through adjacent tiles. Long-press or the
 // Inspect toggle enlarges a tile. window.__game is a small hook for the browser tests.
@@ -35,6 +39,10 @@ const G = {
   codes: [],
   names: [],
   verified: 0, // actions the server has verified
+  base: null, // the engine state after the verified actions
+  retry: null, // timer of a batch waiting for the move budget
+  tokens: 0, // this page's copy of the move budget (actions it may send now)
+  tokensAt: 0, // when `tokens` was last brought up to date (seconds)
   pending: [], // actions played here that the server has not verified yet
   sending: false,
   serverTotal: 0,
@@ -79,22 +87,70 @@ function setStatus(text, kind = "") {
   statusEl.className = `status ${kind}`;
 }
 
+const PACE = 0.9; // refill the copy a little slower than the server does
+
+function budget() {
+  const b = (G.session && G.session.move_budget) || {};
+  return { burst: Math.max(1, b.burst || 40), perSecond: b.per_second || 3 };
+}
+
+function refill() {
+  const { burst, perSecond } = budget();
+  const now = performance.now() / 1000;
+  G.tokens = Math.min(burst, G.tokens + perSecond * PACE * Math.max(0, now - G.tokensAt));
+  G.tokensAt = now;
+}
+
+function later(seconds) {
+  if (G.retry) return;
+  G.retry = setTimeout(() => {
+    G.retry = null;
+    flush();
+  }, Math.max(500, seconds * 1000));
+}
+
 async function flush(options = {}) {
   if (G.sending || !G.session || G.pending.length === 0) return;
+  const { burst, perSecond } = budget();
+  refill();
+  const room = Math.min(burst, Math.floor(G.tokens));
+  if (room < 1) {
+    setStatus(`${G.pending.length} moves waiting…`);
+    later((1 - G.tokens) / (perSecond * PACE));
+    return;
+  }
   G.sending = true;
-  const batch = G.pending.slice();
-  const body = { seed: G.session.seed, start: G.verified, actions: batch, digest: E.digest(G.state) };
+  const batch = G.pending.slice(0, room);
+  // the state after this batch (a copy: moves played while it is on its way change G.state)
+  const after =
+    batch.length === G.pending.length
+      ? E.copyState(G.state)
+      : E.replay(G.session.seed, G.codes, batch, G.session.start_level, G.base)[0];
+  const body = { seed: G.session.seed, start: G.verified, actions: batch, digest: E.digest(after) };
   setStatus(`Verifying ${batch.length} move${batch.length === 1 ? "" : "s"}…`);
   try {
     const res = await api(`sessions/${G.session.id}/moves/`, body, options);
     if (res.ok) {
       G.pending.splice(0, batch.length);
+      G.base = E.copyState(after);
+      // spent; what refilled while the request ran is not counted (the server's bucket
+      // restarts when it records the batch)
+      G.tokens -= batch.length;
+      G.tokensAt = performance.now() / 1000;
       G.verified = res.data.actions_verified;
       G.serverTotal = res.data.total;
       G.session.status = res.data.status;
       $("hud-verified").textContent = res.data.total;
       $("overlay-verified").textContent = `Verified by the server: ${res.data.total} points, ${res.data.xp} XP this game.`;
       setStatus(G.pending.length ? `${G.pending.length} moves waiting…` : "All moves verified ✓", "ok");
+      if (G.pending.length) {
+        later(Math.max(0, Math.min(G.pending.length, burst) - G.tokens) / (perSecond * PACE));
+      }
+    } else if (res.status === 429 && res.data && res.data.code === "too_fast") {
+      setStatus(`${G.pending.length} moves waiting…`);
+      G.tokens = 0;
+      G.tokensAt = performance.now() / 1000;
+      later(batch.length / (perSecond * PACE));
     } else if (res.status >= 400 && res.status < 500) {
       await resync(res.data.detail || "The server refused these moves.");
     } else {
@@ -126,6 +182,9 @@ function adopt(payload) {
   G.session = payload;
   [G.codes, G.names] = E.encodeTiles(payload.tiles);
   G.state = E.stateFromJson(JSON.stringify(payload.state));
+  G.base = E.copyState(G.state);
+  G.tokens = payload.move_budget ? payload.move_budget.available : 0;
+  G.tokensAt = performance.now() / 1000;
   G.verified = payload.actions_verified;
   G.pending = [];
   G.serverTotal = payload.total;

@@ -126,3 +126,33 @@ def test_a_refused_batch_makes_the_page_resync_to_the_verified_state(page):
     assert _number(page, "#hud-total") == verified_total
     assert GameSession.objects.get(pk=session_id).refusals == 1
     assert GameSession.objects.get(pk=session_id).total == verified_total
+
+
+def test_the_page_sends_no_more_than_the_move_budget_and_waits_for_it(page, settings):
+    """A budget of 3 actions refilled at 2 per second: eight quick chains go out in
+    batches the bucket holds (a batch's digest is the page's state after it), none is
+    refused and nothing is lost."""
+    settings.TILEGAME_ACTION_BURST = 3
+    settings.TILEGAME_ACTIONS_PER_SECOND = 2
+    robot, _ = robot_with_token(name="e2e-robot")
+    playable_group(robot, per_attribute=3, requests=2)
+    UserFactory(username="gamer")
+    login(page, "gamer", PASSWORD)
+    page.goto("/play/")
+    page.wait_for_function("window.__game && window.__game.idle()")
+    session_id = page.evaluate("window.__game.sessionId")
+    drawn = 0
+    while drawn < 8 and page.evaluate("window.__game.state.phase") == engine.PLAYING:
+        before = page.evaluate("window.__game.state.moves")
+        _drag(page, page.evaluate("window.__game.validChains(1)[0]"))
+        page.wait_for_function(f"window.__game.state.moves > {before}")
+        drawn += 1
+    _wait_idle(page)
+    play = GameSession.objects.get(pk=session_id)
+    assert play.actions_verified == drawn and play.refusals == 0
+    assert MoveBatch.objects.filter(session_id=session_id).count() >= 3
+    assert max(len(b.actions) for b in MoveBatch.objects.filter(session_id=session_id)) <= 3
+    assert play.digest == page.evaluate(
+        "(async () => (await import(document.getElementById('game').dataset.engine))"
+        ".digest(window.__game.state))()"
+    )

@@ -9,7 +9,7 @@ import pytest
 from django.utils import timezone
 
 from tests.tilegame.game_factories import Player
-from tilegame import conf, engine, services
+from tilegame import conf, engine, selectors, services
 from tilegame.models import GameSession, MoveBatch, RefusedSubmission
 
 pytestmark = [pytest.mark.django_db, pytest.mark.usefixtures("small_boards")]
@@ -53,6 +53,9 @@ def test_the_bucket_refills_at_the_rate_up_to_the_burst(player, settings):
     assert player.submit(end=10).status_code == 200  # a new session's bucket is full
     session = GameSession.objects.get(pk=player.id)
     assert session.action_budget == 0 and session.action_budget_at is not None
+    shown = player.api.get(f"/api/v1/game/sessions/{player.id}/").json()["move_budget"]
+    assert shown["burst"] == 10 and shown["per_second"] == 2 and shown["available"] <= 1
+    assert selectors.action_budget(session, session.action_budget_at) == 0
     now = session.action_budget_at + timedelta(seconds=2)  # 4 tokens back
     body = player.body(start=10, end=15)
     with pytest.raises(services.MoveTooFast):
