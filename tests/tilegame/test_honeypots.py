@@ -16,7 +16,7 @@ from PIL import Image as PILImage
 
 from crowdplatform.labels.models import Label
 from robots.sim.crowd import atlas_tiles
-from tests.labels.factories import ground_truth, label_request, platform_group
+from tests.labels.factories import ground_truth, platform_group
 from tests.tilegame.game_factories import Player, playable_group, trained
 from tilegame import engine, services
 from tilegame.models import GameSession, HeldBackLabel, SessionTile
@@ -127,7 +127,7 @@ def test_no_pixel_hash_repeats_across_sessions_yet_the_images_look_the_same(work
         tiles = atlas_tiles(
             _sheet(session), session.tile_size, session.atlas_columns, len(session.tile_codes)
         )
-        for tile, digest in zip(_kinds(session.pk).values(), hashes, strict=True):
+        for digest in hashes:
             assert digest not in seen, "a tile's pixels repeat from an earlier session"
             seen[digest] = session.pk
         for t, pix in zip(_kinds(session.pk).values(), tiles, strict=True):
@@ -186,13 +186,13 @@ def test_nothing_the_client_receives_separates_honeypots_from_requests(
     Label.objects.filter(group=group, status=Label.Status.REQUEST).update(min_matches=10_000)
     trained(worker, level=3)
     orders = set()
-    for i in range(8):
-        session = services.game_session_create(player=worker, rng=random.Random(i))
+    for seed in range(8):
+        session = services.game_session_create(player=worker, rng=random.Random(seed))
         payload = worker_client.get(f"/api/v1/game/sessions/{session.pk}/").json()
         kinds = _kinds(session.pk)
         tokens = [(i, t) for i, t in enumerate(payload["tiles"]) if "token" in t]
         assert {kinds[i].kind for i, _ in tokens} == {"unknown", "honeypot"}
-        for i, tile in tokens:
+        for _, tile in tokens:
             assert set(tile) == {"token"} and len(tile["token"]) == 24, tile
         orders.add(tuple(kinds[i].kind for i, _ in tokens))
     firsts = {order[0] for order in orders}
