@@ -242,7 +242,7 @@ def run(crowd_server, name: str, *, max_seconds: float = 20.0, **options):
 
     url, token = crowd_server
     group, world = sim_group_create(name)
-    config = CrowdConfig(burst=5000, max_seconds=max_seconds, **options)
+    config = CrowdConfig(**{"burst": 5000, "max_seconds": max_seconds, **options})
     return run_mix(
         base_url=url,
         robot_token=token,
@@ -265,6 +265,28 @@ def test_honest_players_get_the_right_labels_accepted(crowd_server):
     assert result["accounts_created"] == 3
     for row in result["labels"]:
         assert row["seconds"] > 0 and row["counts"] == {row["truth"]: row["matches"]}
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_simulated_players_keep_to_the_servers_move_budget(crowd_server, settings):
+    """The server's budget is a token bucket (12 actions at most, refilled faster than
+    the players can send): each player's own copy of it keeps every batch within it,
+    where pacing by session age (burst + rate x age) banked what it had not sent."""
+    settings.TILEGAME_ACTION_BURST = 12
+    settings.TILEGAME_ACTIONS_PER_SECOND = 200
+    result = run(
+        crowd_server,
+        "paced",
+        players=2,
+        requests=1,
+        accuracy=1.0,
+        max_seconds=6.0,
+        burst=12,
+        actions_per_second=200,
+    )
+    honest = result["populations"]["honest"]
+    assert honest["batches"] > 5 and honest["refusals"] == {}
 
 
 @pytest.mark.slow
