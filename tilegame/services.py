@@ -8,10 +8,13 @@ Session creation (:func:`game_session_create`)
     (5) known images each (:func:`tilegame.selectors.ground_truth_for_game`), up to
     ``TILEGAME_REQUESTS_PER_GAME`` (2) open requests
     (:func:`tilegame.selectors.open_requests_for_game`: hints that fit first, then closest
-    to acceptance, then oldest) and ``TILEGAME_HONEYPOTS_PER_GAME`` (1) honeypot: a known
-    image of a chosen attribute that is *not* among the known tiles, shown as unknown. The
-    tiles are shuffled, unknown and honeypot tiles get fresh random tokens, the seed is
-    ``secrets.randbits(32)``. The engine keeps unknown tiles off the training levels, so
+    to acceptance, then oldest) and honeypots: ground truth of a chosen attribute from the
+    group's held-back pool (:func:`honeypot_pool_fill`; never drawn as a known tile), shown
+    as unknown -- ``TILEGAME_HONEYPOTS_PER_GAME`` (2) in a session that starts past the
+    training levels, ``TILEGAME_HONEYPOTS_IN_TRAINING`` (1) before, plus one per request
+    slot left empty. The tiles are shuffled, unknown and honeypot tiles get fresh random
+    tokens, the atlas is re-drawn for the session (:func:`tilegame.atlas.tile_perturb`),
+    the seed is ``secrets.randbits(32)``. The engine keeps unknown tiles off the training levels, so
     requests only appear from level 3 on. A session starts at ``min(highest level the
     player reached, TILEGAME_START_LEVEL_CAP)`` (3): new players train first, trained
     players start where requests appear. The player's other active sessions are closed
