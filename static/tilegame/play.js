@@ -106,6 +106,8 @@ async function start(session) {
   adopt(session);
   setStatus(session.level_info.training ? "Training level: every tile is known." : "Good luck!");
   layout();
+  bringIntoView();
+  if (!performance.getEntriesByName("first-board").length) performance.mark("first-board"); // bench/bench_play_load.py
 }
 
 async function newGame() {
@@ -123,6 +125,12 @@ async function newGame() {
 }
 
 async function boot() {
+  // the page brings the active session (tilegame/views.py): no round trip before the board
+  const embedded = document.getElementById("game-session");
+  if (embedded) {
+    await start(JSON.parse(/** @type {string} */ (embedded.textContent)));
+    return;
+  }
   const list = await sender.api("sessions/?status=active");
   if (list.ok && list.data.results && list.data.results.length) {
     const res = await sender.api(`sessions/${list.data.results[0].id}/`);
@@ -305,14 +313,26 @@ function renderAttributes() {
   });
 }
 
-// The board gets the width of its column and the height left under the HUD once the
-// controls are under it, so board, HUD and controls are in view together.
+// The board gets the width of its column and the height left for it, so board, HUD and
+// controls are in view together: on a phone the HUD sticks to the top (the page scrolls it
+// there when a game starts), elsewhere the board starts where the page puts it.
+const phone = window.matchMedia("(max-width: 760px)");
 function layout() {
   const col = $("board-col");
   const hud = $("hud").getBoundingClientRect().height;
   const controls = $("controls").getBoundingClientRect().height;
-  const height = window.innerHeight - hud - controls - 28;
+  const top = $("board-wrap").getBoundingClientRect().top + window.scrollY;
+  const height = phone.matches
+    ? window.innerHeight - hud - controls - 20
+    : window.innerHeight - top - controls - 16;
   view.layout(col.clientWidth, Math.max(280, height));
+  $("controls").style.maxWidth = `${Math.max(view.canvas.clientWidth, 340)}px`; // as wide as the board
+}
+
+function bringIntoView() {
+  if (phone.matches && window.scrollY === 0) {
+    window.scrollTo({ top: $("hud").getBoundingClientRect().top + window.scrollY, behavior: "instant" });
+  }
 }
 
 // --- modes, the inspector, boosters ------------------------------------------------------------
