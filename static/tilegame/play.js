@@ -44,10 +44,12 @@ const G = {
 };
 
 const statusEl = $("status");
+let told = 0; // when the player was last told something about their own move
 /** @param {string} text @param {string} [kind] */
 function setStatus(text, kind = "") {
   statusEl.textContent = text;
   statusEl.className = `status ${kind}`;
+  told = performance.now();
 }
 
 const view = new BoardView(/** @type {HTMLCanvasElement} */ ($("board")), { cols: E.COLS, rows: E.ROWS });
@@ -56,8 +58,13 @@ const sender = new MoveSender({
   api: /** @type {string} */ (root.dataset.api),
   csrf: /** @type {string} */ (root.dataset.csrf),
   onStatus: (text, kind) => {
-    // a player's mistake stays on screen until the next move; verification news waits
-    if (!statusEl.classList.contains("err") || kind === "err") setStatus(text, kind);
+    // what the player just did stays on screen a while (a mistake until the next move);
+    // verification news does not push it away, trouble does
+    const fresh = performance.now() - told < 3000;
+    if (kind === "err" || (!statusEl.classList.contains("err") && !fresh)) {
+      statusEl.textContent = text;
+      statusEl.className = `status ${kind}`;
+    }
   },
   onVerified: (data) => {
     $("hud-verified").textContent = data.total;

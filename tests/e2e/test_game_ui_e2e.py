@@ -158,8 +158,10 @@ def test_on_a_phone_board_boosters_inspect_and_messages_are_in_view_together(
         page.evaluate("window.__game.state.errors"),
     )
     assert _in_view(_box(page, "#status"), PHONE)
+    assert page.is_enabled("[data-booster=shuffle]")
     page.tap("[data-booster=shuffle]")
-    assert page.inner_text("#status").startswith("Shuffled")
+    page.wait_for_function("window.__game.state.used.shuffle === 1")
+    assert page.inner_text("#status").startswith("Shuffled"), page.inner_text("#status")
     assert _in_view(_box(page, "#board"), PHONE)
     context.close()
 
@@ -168,15 +170,19 @@ def test_new_images_carry_a_badge_on_the_board(page, player):
     _open(page, player)
     cells = page.evaluate("window.__game.unknownCells()")
     assert cells, "a level-5 board holds new images"
-    # the badge: a blue disc in the tile's top-right corner; known tiles have none
-    colour = """(i) => { const c = document.querySelector('#board'), g = c.getContext('2d');
-        const cell = c.width / 8, x = (i % 8 + 1) * cell - cell * 0.2, y = (Math.floor(i / 8)) * cell + cell * 0.2;
-        return Array.from(g.getImageData(Math.round(x), Math.round(y), 1, 1).data); }"""
+    # the badge: a disc of #1b5fd1 in the tile's top-right corner; known tiles have none
+    badge_pixels = """(i) => { const c = document.querySelector('#board'), g = c.getContext('2d');
+        const cell = c.width / 8, x0 = (i % 8 + 0.7) * cell, y0 = Math.floor(i / 8) * cell;
+        const d = g.getImageData(Math.round(x0), Math.round(y0), Math.round(0.3 * cell), Math.round(0.3 * cell)).data;
+        let n = 0;
+        for (let k = 0; k < d.length; k += 4)
+          if (Math.abs(d[k] - 27) < 20 && Math.abs(d[k+1] - 95) < 20 && Math.abs(d[k+2] - 209) < 20) n++;
+        return n; }"""
     page.wait_for_timeout(400)  # the board's fade-in
-    r, g, b, _ = page.evaluate(f"({colour})({cells[0]})")
-    assert b > 150 and r < 90, (r, g, b)
-    known = next(i for i in range(80) if i not in cells)
-    assert page.evaluate(f"({colour})({known})")[:3] != [r, g, b]
+    for cell in cells:
+        assert page.evaluate(f"({badge_pixels})({cell})") > 20, f"no badge on new image {cell}"
+    known = [i for i in range(80) if i not in cells][:10]
+    assert all(page.evaluate(f"({badge_pixels})({i})") == 0 for i in known)
     assert "?" in page.inner_text("#board-help")
 
 
