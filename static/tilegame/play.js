@@ -94,7 +94,7 @@ function adopt(payload) {
   G.session = payload;
   [G.codes, G.names] = E.encodeTiles(payload.tiles);
   G.state = E.stateFromJson(JSON.stringify(payload.state));
-  sender.adopt(payload, () => E.digest(G.state));
+  sender.adopt(payload, stateAfter, E.copyState(G.state));
   input.setChain([]);
   view.anim = null;
   view.set({ state: G.state, codes: G.codes, atlas: payload.atlas, image: G.atlas });

@@ -42,7 +42,7 @@ function sender(server, events = []) {
     onGone: () => events.push(["gone"]),
     onStatus: () => {},
   });
-  s.adopt(session(), () => "digest-now");
+  s.adopt(session(), (n) => ({ digest: n === s.pending.length ? "digest-now" : `digest-after-${n}`, state: n }), 0);
   return s;
 }
 
@@ -80,7 +80,7 @@ test("moves played while a batch is in flight wait for the next one, from the ne
     return server.fetch(url, init);
   };
   const s = new MoveSender({ fetch: slowFetch, api: "/g/", csrf: "t" });
-  s.adopt(session(), () => "d");
+  s.adopt(session(), () => ({ digest: "d", state: null }), null);
   s.push({ type: "chain", cells: [] });
   const first = s.flush();
   s.push({ type: "booster", name: "shuffle" });
@@ -151,12 +151,54 @@ test("an answer for the previous game does not touch the new one", async () => {
     api: "/g/",
     csrf: "t",
   });
-  s.adopt(session(), () => "d");
+  s.adopt(session(), () => ({ digest: "d", state: null }), null);
   s.push({ type: "next" });
   const inflight = s.flush();
-  s.adopt({ id: 8, seed: 1, actions_verified: 0, status: "active" }, () => "d2");
+  s.adopt({ id: 8, seed: 1, actions_verified: 0, status: "active" }, () => ({ digest: "d2", state: null }), null);
   release();
   await inflight;
   assert.equal(s.verified, 0);
   assert.equal(s.session.id, 8);
+});
+
+
+test("a batch never holds more than the move budget; the rest goes when it has refilled", async () => {
+  const server = fakeServer([verified, verified]);
+  let clock = 0;
+  const timers = [];
+  const s = new MoveSender({
+    fetch: server.fetch,
+    api: "/g/",
+    csrf: "t",
+    now: () => clock,
+    setTimer: (f, ms) => timers.push({ f, at: clock + ms / 1000 }),
+  });
+  const budgetSession = { ...session(), move_budget: { burst: 3, per_second: 1, available: 3 } };
+  s.adopt(budgetSession, (n) => ({ digest: `after-${n}`, state: `state-${n}` }), "base");
+  for (let i = 0; i < 5; i++) s.push({ type: "chain", cells: [[i, 0]] });
+  await s.flush();
+  assert.equal(server.calls.length, 1);
+  assert.equal(server.calls[0].body.actions.length, 3); // the budget, not the queue
+  assert.equal(server.calls[0].body.digest, "after-3"); // the digest after those three
+  assert.equal(s.base, "state-3");
+  assert.equal(s.pending.length, 2);
+  assert.equal(timers.length, 1); // a flush is planned for when two tokens are back
+  clock = timers[0].at;
+  timers[0].f();
+  await new Promise((r) => setImmediate(r));
+  assert.equal(server.calls.length, 2);
+  assert.equal(server.calls[1].body.start, 7);
+  assert.equal(server.calls[1].body.actions.length, 2);
+});
+
+test("a 429 too_fast keeps the moves and tries again later", async () => {
+  const timers = [];
+  const server = fakeServer([{ status: 429, body: { detail: "too fast", code: "too_fast" } }, verified]);
+  const s = new MoveSender({ fetch: server.fetch, api: "/g/", csrf: "t", setTimer: (f) => timers.push(f) });
+  s.adopt({ ...session(), move_budget: { burst: 40, per_second: 3, available: 40 } }, (n) => ({ digest: "d", state: n }), 0);
+  s.push({ type: "chain", cells: [] });
+  await s.flush();
+  assert.equal(s.pending.length, 1);
+  assert.equal(server.calls.length, 1);
+  assert.equal(timers.length, 1);
 });
