@@ -38,6 +38,10 @@ def beat_schedule() -> dict[str, dict]:
         "hits: expire overdue assignments": {"task": "hits.expire_assignments", "schedule": hits},
         "hits: auto-approve submitted work": {"task": "hits.auto_approve", "schedule": hits},
         "hits: finish expired campaigns": {"task": "hits.finish_campaigns", "schedule": hits},
+        "hits: advance pipelines whose stage is complete": {
+            "task": "hits.pipelines_sweep",
+            "schedule": float(settings.PIPELINE_SWEEP_SECONDS),
+        },
         "labels: re-estimate the matching constant c_m": {
             "task": "labels.matching_constant_estimate",
             "schedule": float(settings.LABELS_CM_ESTIMATE_SECONDS),

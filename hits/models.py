@@ -430,6 +430,12 @@ class QualificationRequirement(models.Model):
         return f"{subject} {self.comparator} {self.value.normalize() if self.value else ''}"
 
 
+class GoldSource(models.TextChoices):
+    GOLD = "gold", "gold HIT"
+    SUPERVISOR = "supervisor", "supervisor's decision"
+    TRIVIAL = "trivial", "trivial work"
+
+
 class GoldResult(models.Model):
     """Whether a worker's answer to a gold HIT matched the gold answer."""
 
@@ -441,6 +447,15 @@ class GoldResult(models.Model):
     )
     campaign = models.ForeignKey(Campaign, on_delete=models.CASCADE, related_name="gold_results")
     correct = models.BooleanField()
+    source = models.CharField(
+        max_length=12,
+        choices=GoldSource.choices,
+        default=GoldSource.GOLD,
+        help_text=(
+            "gold: a gold HIT; supervisor: a supervisor's final decision on the HIT; "
+            "trivial: blank or trivial work rejected automatically."
+        ),
+    )
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
@@ -573,3 +588,195 @@ class WorkerBlock(models.Model):
     @property
     def platform_wide(self) -> bool:
         return self.requester_user_id is None and self.requester_client_id is None
+
+
+class SupervisorGrant(models.Model):
+    """A trusted worker may adjudicate disputed items (seed 002 §II-C, the supervisor role).
+
+    Granted by a requester (user or robot client) for that requester's campaigns, or, with
+    neither requester, platform-wide by a platform admin (every campaign). A supervisor is
+    still a worker: the grant gives the adjudication queue page, nothing in the admin.
+    """
+
+    worker = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="supervisor_grants"
+    )
+    requester_user = models.ForeignKey(
+        settings.AUTH_USER_MODEL,
+        null=True,
+        blank=True,
+        on_delete=models.CASCADE,
+        related_name="supervisor_grants_made",
+    )
+    requester_client = models.ForeignKey(
+        RobotClient,
+        null=True,
+        blank=True,
+        on_delete=models.CASCADE,
+        related_name="supervisor_grants_made",
+    )
+    note = models.CharField(max_length=500, blank=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created_at"]
+        constraints = [
+            models.CheckConstraint(
+                condition=Q(requester_user__isnull=True) | Q(requester_client__isnull=True),
+                name="hits_supervisor_at_most_one_requester",
+            ),
+            models.UniqueConstraint(
+                fields=["requester_user", "worker"],
+                condition=Q(requester_user__isnull=False),
+                name="hits_supervisor_once_per_user",
+            ),
+            models.UniqueConstraint(
+                fields=["requester_client", "worker"],
+                condition=Q(requester_client__isnull=False),
+                name="hits_supervisor_once_per_client",
+            ),
+            models.UniqueConstraint(
+                fields=["worker"],
+                condition=Q(requester_user__isnull=True, requester_client__isnull=True),
+                name="hits_supervisor_once_platform",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        if self.platform_wide:
+            return f"{self.worker} supervises every campaign"
+        return f"{self.worker} supervises for {self.requester_client or self.requester_user}"
+
+    @property
+    def platform_wide(self) -> bool:
+        return self.requester_user_id is None and self.requester_client_id is None
+
+
+class Adjudication(models.Model):
+    """A supervisor's final decision on one HIT: which answer stands, who decided and why.
+
+    ``decision``: ``answer`` (one worker's answer, ``assignment``), ``consensus`` (the
+    kind's aggregate as it stood) or ``reject_all``. ``answer`` holds the answer that now
+    stands (empty for ``reject_all``); it overrides the aggregate in the results and is the
+    gold the involved workers' answers were scored against.
+    """
+
+    class Decision(models.TextChoices):
+        ANSWER = "answer", "one worker's answer"
+        CONSENSUS = "consensus", "the consensus"
+        REJECT_ALL = "reject_all", "reject every answer"
+
+    hit = models.OneToOneField(HIT, on_delete=models.CASCADE, related_name="adjudication")
+    campaign = models.ForeignKey(Campaign, on_delete=models.CASCADE, related_name="adjudications")
+    supervisor = models.ForeignKey(
+        settings.AUTH_USER_MODEL, on_delete=models.PROTECT, related_name="adjudications"
+    )
+    decision = models.CharField(max_length=12, choices=Decision.choices)
+    assignment = models.ForeignKey(
+        Assignment,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="adjudications_won",
+    )
+    answer = models.JSONField(null=True, blank=True)
+    reason = models.CharField(max_length=500)
+    flag = models.CharField(
+        max_length=300, blank=True, help_text="Why the item was in the queue."
+    )
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-created_at"]
+        constraints = [
+            models.CheckConstraint(
+                condition=Q(decision__in=["answer", "consensus", "reject_all"]),
+                name="hits_adjudication_decision_valid",
+            ),
+            models.CheckConstraint(
+                condition=~Q(decision="answer") | Q(assignment__isnull=False),
+                name="hits_adjudication_answer_names_assignment",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return f"HIT {self.hit_id}: {self.get_decision_display()} by {self.supervisor}"
+
+
+class Pipeline(models.Model):
+    """Outline these images, group the consensus masks, return the clusters (seed 002 §III-C).
+
+    ``stage`` moves ``outline -> group -> done``; each stage's campaign is posted when the
+    previous one is complete (:mod:`hits.services.pipelines`). ``status`` is ``running``
+    until the clusters are in (``done``) or a stage cannot go on (``failed``, ``error``).
+    """
+
+    class Stage(models.TextChoices):
+        OUTLINE = "outline", "outline"
+        GROUP = "group", "group"
+        DONE = "done", "done"
+
+    class Status(models.TextChoices):
+        RUNNING = "running", "running"
+        DONE = "done", "done"
+        FAILED = "failed", "failed"
+
+    title = models.CharField(max_length=200)
+    owner_user = models.ForeignKey(
+        settings.AUTH_USER_MODEL,
+        null=True,
+        blank=True,
+        on_delete=models.PROTECT,
+        related_name="pipelines",
+    )
+    owner_client = models.ForeignKey(
+        RobotClient, null=True, blank=True, on_delete=models.PROTECT, related_name="pipelines"
+    )
+    image_ids = models.JSONField(default=list)
+    settings = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="Per-stage inputs: outline/group configs and campaign fields.",
+    )
+    stage = models.CharField(max_length=10, choices=Stage.choices, default=Stage.OUTLINE)
+    status = models.CharField(max_length=10, choices=Status.choices, default=Status.RUNNING)
+    outline_campaign = models.OneToOneField(
+        Campaign,
+        null=True,
+        blank=True,
+        on_delete=models.SET_NULL,
+        related_name="pipeline_outline",
+    )
+    group_campaign = models.OneToOneField(
+        Campaign,
+        null=True,
+        blank=True,
+        on_delete=models.SET_NULL,
+        related_name="pipeline_group",
+    )
+    crops = models.JSONField(
+        default=list, blank=True, help_text="The masked crops posted to the group stage."
+    )
+    clusters = models.JSONField(null=True, blank=True)
+    callback_url = models.URLField(max_length=500, blank=True)
+    error = models.CharField(max_length=500, blank=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+    updated_at = models.DateTimeField(auto_now=True)
+
+    class Meta:
+        ordering = ["-created_at", "-id"]
+        constraints = [
+            models.CheckConstraint(condition=_one_owner("owner"), name="hits_pipeline_one_owner"),
+            models.CheckConstraint(
+                condition=Q(stage__in=["outline", "group", "done"]),
+                name="hits_pipeline_stage_valid",
+            ),
+            models.CheckConstraint(
+                condition=Q(status__in=["running", "done", "failed"]),
+                name="hits_pipeline_status_valid",
+            ),
+        ]
+        indexes = [models.Index(fields=["status", "stage"], name="hits_pipeline_running")]
+
+    def __str__(self) -> str:
+        return f"{self.title} ({self.stage}, {self.status})"

@@ -252,6 +252,9 @@ def assignment_submit_view(request: HttpRequest, assignment_id: int) -> HttpResp
     except HitRefused as refusal:
         return _refuse(request, refusal)
     campaign = assignment.hit.campaign
+    if assignment.status == S.REJECTED:  # blank or trivial work, rejected at once
+        messages.error(request, f"Your answer was not accepted. {assignment.feedback}")
+        return redirect("hits:my-work")
     messages.success(
         request,
         f"Submitted — thank you! ${campaign.reward} will be credited when the requester "

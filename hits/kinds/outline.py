@@ -645,5 +645,20 @@ class OutlineKind:
         threshold = float(clean_config(config or {})["gold_iou"])
         return gold_matches(answer, gold_answer, threshold=threshold)
 
+    def trivial_reason(
+        self, answer: dict[str, Any], payload: dict[str, Any], gold_answer: dict[str, Any] | None
+    ) -> str | None:
+        """*All done* with no outline, on a gold image whose reference has objects (without
+        a reference an empty image is a fair answer)."""
+        if gold_answer is None or (answer or {}).get("polygons"):
+            return None
+        wanted = len(gold_answer.get("polygons") or [])
+        if not wanted:
+            return None
+        return (
+            f"no outline drawn and all done ticked, but the image has {wanted} "
+            f"object{'s' if wanted != 1 else ''} to outline"
+        )
+
 
 KIND = register(OutlineKind())

@@ -17,13 +17,15 @@ from crowdplatform.quality.spam import is_blank
 from hits import events
 from hits.exceptions import HitRefused
 from hits.kinds import KindValidationError, get_kind
-from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
+from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, GoldSource, LedgerEntry
 from hits.qualifications import describe, unmet_requirements, worker_record
 
 from .outline import outline_image_advance
-from .quality import gold_record, hit_overlap_update, worker_is_blocked
+from .quality import gold_record, gold_result_score, hit_overlap_update, worker_is_blocked
 
 S = Assignment.Status
+#: The feedback of work rejected as blank or trivial starts with this.
+TRIVIAL_PREFIX = "Rejected automatically: "
 
 
 def live_statuses(campaign: Campaign) -> tuple[str, ...]:
@@ -144,7 +146,45 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
         # after the submission's own transaction: it locks the HIT row, which accepts
         # take before the assignment rows (one lock order)
         hit_overlap_update(hit=hit)
+    assignment_trivial_check(assignment=assignment)
+    assignment.refresh_from_db()
     return assignment
+
+
+def trivial_reason_of(*, campaign: Campaign, hit: HIT, answer: Any) -> str | None:
+    """The kind's reason why ``answer`` is trivial work (``trivial_reason(answer, payload,
+    gold_answer)``; the gold answer on gold HITs, else None), or None."""
+    hook = getattr(get_kind(campaign.kind), "trivial_reason", None)
+    if not callable(hook):
+        return None
+    return hook(answer, hit.payload, hit.gold_answer if hit.is_gold else None)
+
+
+def assignment_trivial_check(*, assignment: Assignment) -> str | None:
+    """Blank or trivial work (seed 002 §II-C) is rejected right after its submission.
+
+    When the kind calls the submitted answer trivial (the same grade for every item; every
+    crop in one bin while the gold shows several objects; *all done* without an outline on
+    a gold image that has objects) the assignment is rejected with the reason as its
+    feedback (the worker sees it on *My work*) and counts as a wrong gold answer
+    (``GoldResult.source="trivial"``; a gold HIT was scored already), which the spam rule
+    reads. Returns the reason, or None when the answer stands.
+    """
+    row = Assignment.objects.select_related("hit__campaign", "worker").get(pk=assignment.pk)
+    if row.status != S.SUBMITTED:
+        return None
+    campaign = row.hit.campaign
+    reason = trivial_reason_of(campaign=campaign, hit=row.hit, answer=row.answer)
+    if not reason:
+        return None
+    with transaction.atomic():
+        if not assignment_reject(assignment=row, feedback=f"{TRIVIAL_PREFIX}{reason}"):
+            return None
+        if not row.hit.is_gold:
+            gold_result_score(
+                assignment=row, campaign=campaign, correct=False, source=GoldSource.TRIVIAL
+            )
+    return reason
 
 
 def assignment_return(*, assignment: Assignment) -> bool:

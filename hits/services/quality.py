@@ -196,6 +196,30 @@ def gold_record(*, assignment: Assignment) -> GoldResult:
     return result
 
 
+def gold_result_score(
+    *, assignment: Assignment, campaign: Campaign, correct: bool, source: str
+) -> GoldResult:
+    """Score an assignment as gold without a gold HIT (a supervisor's decision, trivial
+    work): one ``GoldResult`` per assignment, then the spam rule as for gold HITs."""
+    result, _ = GoldResult.objects.get_or_create(
+        assignment=assignment,
+        defaults={
+            "worker_id": assignment.worker_id,
+            "campaign": campaign,
+            "correct": correct,
+            "source": source,
+        },
+    )
+    right, total = gold_record_of(campaign=campaign, worker=assignment.worker_id)
+    if spam_verdict(campaign=campaign, correct=right, total=total):
+        worker_declare_spammer(
+            campaign=campaign,
+            worker=assignment.worker,
+            reason=f"spammer: {right} right of {total} gold answers",
+        )
+    return result
+
+
 @dataclass(frozen=True)
 class SpammerOutcome:
     """What declaring a spammer did."""
