@@ -42,6 +42,7 @@ from .services import (
     campaign_pause,
     campaign_publish,
 )
+from .services.supervision import hit_result_with_adjudication
 
 _TAGS = ["campaigns"]
 _BAD = OpenApiResponse(description="Invalid input; the body names the field.")
@@ -135,8 +136,10 @@ class CampaignViewSet(
         approved = Assignment.objects.filter(status=Assignment.Status.APPROVED).order_by(
             "reviewed_at", "id"
         )
-        hits = HIT.objects.filter(campaign=campaign).prefetch_related(
-            Prefetch("assignments", queryset=approved, to_attr="approved")
+        hits = (
+            HIT.objects.filter(campaign=campaign)
+            .select_related("adjudication")
+            .prefetch_related(Prefetch("assignments", queryset=approved, to_attr="approved"))
         )
         if request.query_params.get("include_gold") not in ("1", "true", "yes"):
             hits = hits.filter(is_gold=False)
@@ -145,6 +148,10 @@ class CampaignViewSet(
         rows = []
         for hit in page or []:
             answers = [a.answer for a in hit.approved]
+            aggregate, adjudication = hit_result_with_adjudication(
+                hit,
+                kind.aggregate(hit.payload, answers, config=campaign.config) if answers else None,
+            )
             rows.append(
                 {
                     "hit_id": hit.pk,
@@ -160,11 +167,8 @@ class CampaignViewSet(
                         }
                         for a in hit.approved
                     ],
-                    "aggregate": (
-                        kind.aggregate(hit.payload, answers, config=campaign.config)
-                        if answers
-                        else None
-                    ),
+                    "aggregate": aggregate,
+                    "adjudication": adjudication,
                 }
             )
         body = {

@@ -681,9 +681,7 @@ class Adjudication(models.Model):
     )
     answer = models.JSONField(null=True, blank=True)
     reason = models.CharField(max_length=500)
-    flag = models.CharField(
-        max_length=300, blank=True, help_text="Why the item was in the queue."
-    )
+    flag = models.CharField(max_length=300, blank=True, help_text="Why the item was in the queue.")
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:

@@ -55,6 +55,7 @@ from .models import (
     GoldResult,
     LedgerEntry,
     QualificationType,
+    SupervisorGrant,
     WorkerBlock,
 )
 from .qualifications import WorkerRecord, describe, unmet_requirements, worker_record
@@ -490,3 +491,165 @@ def owned_by_requester(user: Any, prefix: str = "") -> Q:
     if user.is_superuser:
         return Q()
     return Q(**{f"{prefix}owner_user": user}) | Q(**{f"{prefix}owner_client__owner": user})
+
+
+# --------------------------------------------------------------------------- supervision
+
+
+def supervised_q(user: Any, prefix: str = "") -> Q | None:
+    """The campaigns ``user`` supervises as a Q (``prefix`` leads to the campaign), or None
+    for a user without a :class:`~hits.models.SupervisorGrant`. A grant with no requester
+    (made by a platform admin) covers every campaign; one with a requester that requester's."""
+    if user is None or not getattr(user, "is_authenticated", False):
+        return None
+    grants = list(
+        SupervisorGrant.objects.filter(worker=user).values_list(
+            "requester_user_id", "requester_client_id"
+        )
+    )
+    if not grants:
+        return None
+    if any(u is None and c is None for u, c in grants):
+        return Q()
+    users = [u for u, _ in grants if u is not None]
+    clients = [c for _, c in grants if c is not None]
+    q = Q(**{f"{prefix}pk__in": []})
+    if users:
+        q |= Q(**{f"{prefix}owner_user_id__in": users})
+    if clients:
+        q |= Q(**{f"{prefix}owner_client_id__in": clients})
+    return q
+
+
+def is_supervisor(user: Any) -> bool:
+    return supervised_q(user) is not None
+
+
+def campaigns_supervised_by(user: Any) -> QuerySet[Campaign]:
+    q = supervised_q(user)
+    if q is None:
+        return Campaign.objects.none()
+    return Campaign.objects.filter(q)
+
+
+@dataclass(frozen=True)
+class QueueItem:
+    """A HIT in the adjudication queue and why it is there."""
+
+    hit: HIT
+    campaign: Campaign
+    flag: str
+    answers: int
+
+
+def _weak_outline(hit: HIT, campaign: Campaign, answers: list[Any]) -> str | None:
+    result = get_kind("outline").aggregate(hit.payload, answers, config=campaign.config)
+    min_iou = float(settings.SUPERVISION_MIN_IOU)
+    for obj in result["objects"]:
+        if obj["support"] < 2:
+            return f"“{obj['name']}” was outlined by 1 of {len(answers)} workers"
+        if obj["agreement"] < min_iou:
+            return (
+                f"outlines of “{obj['name']}” agree poorly: IoU {obj['agreement']:.2f} "
+                f"(below {min_iou:g})"
+            )
+    flags = result["all_done"]
+    if any(flags) and not all(flags):
+        return f"{sum(flags)} of {len(flags)} workers said all done"
+    return None
+
+
+def _weak_group(hit: HIT, campaign: Campaign, answers: list[Any]) -> str | None:
+    result = get_kind("group").aggregate(hit.payload, answers, config=campaign.config)
+    scores = result["answer_ari"]
+    if not scores:
+        return None
+    mean = float(np.mean(scores))
+    limit = float(settings.SUPERVISION_MIN_ARI)
+    if mean < limit:
+        return f"the bins agree poorly with the clustering: mean ARI {mean:.2f} (below {limit:g})"
+    return None
+
+
+def _weak_grade(hit: HIT, campaign: Campaign, answers: list[Any]) -> str | None:
+    result = get_kind("grade").aggregate(hit.payload, answers, config=campaign.config)
+    limit = float(settings.SUPERVISION_GRADE_SPREAD)
+    wide = [(row["spread"], item) for item, row in result["items"].items() if row["spread"] > limit]
+    if not wide:
+        return None
+    spread, item = max(wide)
+    return f"the grades of {item} spread {spread:g} points (more than {limit:g})"
+
+
+def _weak_categorical(hit: HIT, campaign: Campaign, answers: list[Any]) -> str | None:
+    from crowdplatform.quality.posterior import decide
+
+    kind = get_kind(campaign.kind)
+    label_of = getattr(kind, "categorical_label", None)
+    categories = getattr(kind, "categories", None)
+    if not (callable(label_of) and callable(categories)):
+        return None
+    classes = list(categories(hit.payload, campaign.config))
+    matches = [(i, label_of(a, hit.payload)) for i, a in enumerate(answers)]
+    result = decide(matches, classes, None, min_matches=1)
+    best = max(result.posterior[c] for c in classes)
+    limit = float(settings.SUPERVISION_MIN_POSTERIOR)
+    if best < limit:
+        return f"the most likely answer has a posterior of {best:.2f} (below {limit:g})"
+    return None
+
+
+WEAKNESS = {"outline": _weak_outline, "group": _weak_group, "grade": _weak_grade}
+
+
+def hit_weakness(*, hit: HIT, campaign: Campaign, answers: list[Any]) -> str | None:
+    """Why the answers of one HIT call for a supervisor (disagreeing grades, low IoU, low
+    ARI, low posterior; thresholds ``SUPERVISION_*``), or None. Needs two answers."""
+    if len(answers) < 2:
+        return None
+    check = WEAKNESS.get(campaign.kind, _weak_categorical)
+    return check(hit, campaign, answers)
+
+
+#: Statuses of the answers the queue weighs (rejected ones were already judged).
+QUEUE_STATUSES = (S.SUBMITTED, S.APPROVED)
+
+
+def adjudication_queue(*, user: Any, limit: int = 50, scan: int = 400) -> list[QueueItem]:
+    """The HITs a supervisor should look at, newest first: not gold, not decided, in a
+    campaign the user supervises, with at least two answers that disagree
+    (:func:`hit_weakness`). The ``scan`` newest answered HITs are weighed (the queue is a
+    page, not a report); the user's own HITs are left out (nobody judges their own work).
+    """
+    q = supervised_q(user, "campaign__")
+    if q is None:
+        return []
+    answered = Count("assignments", filter=Q(assignments__status__in=QUEUE_STATUSES))
+    mine = Assignment.objects.filter(hit=OuterRef("pk"), worker=user)
+    hits = (
+        HIT.objects.filter(q, is_gold=False, adjudication__isnull=True)
+        .annotate(n_answers=answered)
+        .filter(n_answers__gte=2)
+        .exclude(Exists(mine))
+        .select_related("campaign")
+        .order_by("-id")[:scan]
+    )
+    hit_list = list(hits)
+    rows = Assignment.objects.filter(hit__in=hit_list, status__in=QUEUE_STATUSES).order_by(
+        "submitted_at", "id"
+    )
+    by_hit: dict[int, list[Any]] = {}
+    for hit_id, answer in rows.values_list("hit_id", "answer"):
+        by_hit.setdefault(hit_id, []).append(answer)
+    out = []
+    for hit in hit_list:
+        answers = by_hit.get(hit.pk, [])
+        try:
+            flag = hit_weakness(hit=hit, campaign=hit.campaign, answers=answers)
+        except (KindValidationError, KeyError, TypeError, ValueError):
+            flag = "the answers cannot be combined"
+        if flag:
+            out.append(QueueItem(hit=hit, campaign=hit.campaign, flag=flag, answers=len(answers)))
+            if len(out) >= limit:
+                break
+    return out

@@ -229,7 +229,16 @@ class HitResultSerializer(serializers.Serializer):
     is_gold = serializers.BooleanField()
     answers = AnswerSerializer(many=True)
     aggregate = serializers.JSONField(
-        allow_null=True, help_text="The kind's aggregate of the approved answers (null if none)."
+        allow_null=True,
+        help_text=(
+            "The kind's aggregate of the approved answers (null if none); for a HIT a "
+            'supervisor decided, {"adjudicated": true, "answer": <the answer that stands>}.'
+        ),
+    )
+    adjudication = serializers.JSONField(
+        required=False,
+        allow_null=True,
+        help_text="A supervisor's final decision: decision, assignment_id, answer, reason.",
     )
 
 

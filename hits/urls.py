@@ -2,7 +2,7 @@
 
 from django.urls import path
 
-from . import views, views_external
+from . import views, views_external, views_supervise
 
 app_name = "hits"
 
@@ -32,6 +32,8 @@ urlpatterns = [
         views.assignment_return_view,
         name="return",
     ),
+    path("hits/supervise/", views_supervise.supervise_queue, name="supervise"),
+    path("hits/supervise/<int:hit_id>/", views_supervise.supervise_item, name="supervise-item"),
     path("hits/<int:hit_id>/", views.hit_preview, name="preview"),
     path("hits/<int:hit_id>/accept/", views.hit_accept, name="accept"),
 ]

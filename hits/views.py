@@ -35,6 +35,7 @@ from .selectors import (
     earnings_of,
     gold_feedback_for,
     hit_next_for,
+    is_supervisor,
     requester_name,
 )
 from .services import (
@@ -294,7 +295,11 @@ def my_work(request: HttpRequest) -> HttpResponse:
     return render(
         request,
         "hits/my_work.html",
-        {"assignments": assignments, "earnings": earnings_of(worker=request.user)},
+        {
+            "assignments": assignments,
+            "earnings": earnings_of(worker=request.user),
+            "is_supervisor": is_supervisor(request.user),
+        },
     )
 
 

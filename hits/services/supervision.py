@@ -8,8 +8,8 @@ Supervisors
     they see every answer drawn by its kind and decide, with a reason:
 
     * ``answer`` -- one worker's answer stands;
-    * ``consensus`` -- the kind's consensus stands (outline: the merged masks traced into
-      polygons; group: the clustering; grade: the rounded mean grades; categorical kinds:
+    * ``consensus`` -- the kind's consensus stands (outline: the merged masks of the objects
+      at least half the workers outlined, traced into polygons; group: the clustering; grade: the rounded mean grades; categorical kinds:
       the most likely answer);
     * ``reject_all`` -- no answer is usable.
 
@@ -41,7 +41,6 @@ from __future__ import annotations
 from typing import Any
 
 from django.db import IntegrityError, transaction
-from django.db.models import Q
 
 from crowdplatform.core.errors import Conflict, Forbidden, InvalidInput
 from crowdplatform.quality.spam import canonical_answer
@@ -50,6 +49,7 @@ from hits.kinds.outline import UNNAMED, consensus_of, outline_of
 from hits.kinds.outline import clean_config as outline_config
 from hits.models import HIT, Adjudication, Assignment, Campaign, GoldSource
 from hits.models import SupervisorGrant as Grant
+from hits.selectors import campaigns_supervised_by
 
 from .assignments import assignment_approve, assignment_reject
 from .quality import gold_matches, gold_result_score
@@ -71,38 +71,6 @@ class NotASupervisor(Forbidden):
 
 
 # --------------------------------------------------------------------------- grants
-
-
-def supervised_q(user: Any, prefix: str = "") -> Q | None:
-    """Campaigns the user may supervise as a Q (``prefix`` leads to the campaign), or None."""
-    if user is None or not getattr(user, "is_authenticated", False):
-        return None
-    grants = list(
-        Grant.objects.filter(worker=user).values_list("requester_user_id", "requester_client_id")
-    )
-    if not grants:
-        return None
-    if any(u is None and c is None for u, c in grants):
-        return Q()
-    users = [u for u, _ in grants if u is not None]
-    clients = [c for _, c in grants if c is not None]
-    q = Q(pk__in=[])
-    if users:
-        q |= Q(**{f"{prefix}owner_user_id__in": users})
-    if clients:
-        q |= Q(**{f"{prefix}owner_client_id__in": clients})
-    return q
-
-
-def is_supervisor(user: Any) -> bool:
-    return supervised_q(user) is not None
-
-
-def campaigns_supervised_by(user: Any):
-    q = supervised_q(user)
-    if q is None:
-        return Campaign.objects.none()
-    return Campaign.objects.filter(q)
 
 
 def supervisor_grant(
@@ -138,7 +106,10 @@ def consensus_answer(
     if campaign.kind == "outline":
         cfg = outline_config(campaign.config)
         polygons = []
-        for obj in consensus_of(hit.payload, answers, match_iou=cfg["match_iou"]):
+        support = (len(answers) + 1) // 2  # objects outlined by at least half the workers
+        for obj in consensus_of(
+            hit.payload, answers, match_iou=cfg["match_iou"], min_support=support
+        ):
             points = outline_of(obj)
             if points is not None and len(points) >= 3:
                 polygons.append({"name": obj.name or UNNAMED, "points": points})
@@ -207,6 +178,10 @@ def adjudication_decide(
     reason = (reason or "").strip()
     if not reason:
         raise InvalidInput("Say why: the workers see the reason.", field="reason")
+    if not decision:
+        raise InvalidInput(
+            "Choose an answer, the consensus, or reject every answer.", field="decision"
+        )
     if decision not in D.values:
         raise InvalidInput(f"unknown decision {decision!r}", field="decision")
     if locked.is_gold:
@@ -264,9 +239,9 @@ def adjudication_decide(
 
 def hit_result_with_adjudication(hit: HIT, aggregate: Any) -> tuple[Any, dict[str, Any] | None]:
     """``(aggregate, adjudication)``: a decided HIT's aggregate is the supervisor's answer."""
-    adjudication = getattr(hit, "adjudication", None) if _has_adjudication(hit) else None
-    if adjudication is None:
+    if not _has_adjudication(hit):
         return aggregate, None
+    adjudication = hit.adjudication
     body = {
         "decision": adjudication.decision,
         "assignment_id": adjudication.assignment_id,

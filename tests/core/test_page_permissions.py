@@ -37,6 +37,9 @@ PAGE_RULES: dict[str, str] = {
     "hits:return": LOGIN,
     "hits:preview": LOGIN,
     "hits:accept": LOGIN,
+    # supervisors only: 403 for other workers (tests/hits/test_supervision.py)
+    "hits:supervise": LOGIN,
+    "hits:supervise-item": LOGIN,
     "play": LOGIN,
     "leaderboard": LOGIN,
 }

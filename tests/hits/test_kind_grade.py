@@ -334,7 +334,9 @@ def test_grading_results_leave_trivial_answers_out(requester):
     a = assignment_accept(hit=hit, worker=good)
     assignment_submit(assignment=a, answer={"grades": {"m0": 9, "m1": 2, "m2": 5, "m3": 7}})
     b = assignment_accept(hit=hit, worker=lazy)
-    b = assignment_submit(assignment=b, answer={"grades": dict.fromkeys(["m0", "m1", "m2", "m3"], 1)})
+    b = assignment_submit(
+        assignment=b, answer={"grades": dict.fromkeys(["m0", "m1", "m2", "m3"], 1)}
+    )
     assert b.status == "rejected"  # trivial work is rejected at once (test_supervision.py)
     assert grading_results(campaign)["items"]["m0"]["n"] == 1
     results = grading_results(campaign, statuses=("submitted", "approved", "rejected"))
