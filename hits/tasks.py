@@ -4,7 +4,10 @@
   (their slots go back to the pool);
 * ``hits.auto_approve`` -- submitted assignments whose auto-approval delay has passed ->
   approved, with the reward in the ledger;
-* ``hits.finish_campaigns`` -- campaigns past their lifetime -> finished.
+* ``hits.finish_campaigns`` -- campaigns past their lifetime -> finished;
+* ``hits.pipeline_advance`` (enqueued after a review of a pipeline's campaign) and
+  ``hits.pipelines_sweep`` (beat, ``PIPELINE_SWEEP_SECONDS``) -- a pipeline whose stage is
+  complete posts its next stage or stores its clusters (:mod:`hits.services.pipelines`).
 
 Each is a status-checked UPDATE, so running one twice, or concurrently with a requester's
 review, never approves, expires or pays anything twice. The period is
@@ -17,6 +20,7 @@ from celery import shared_task
 from django.db import DatabaseError, OperationalError
 
 from .services import assignments_auto_approve, assignments_expire_overdue, campaigns_finish_expired
+from .services.pipelines import pipeline_advance, pipelines_running_ids
 
 TRANSIENT = (OperationalError, DatabaseError)
 TASK_OPTIONS = {
@@ -44,3 +48,17 @@ def auto_approve(self) -> int:
 @shared_task(name="hits.finish_campaigns", **TASK_OPTIONS)
 def finish_campaigns(self) -> int:
     return campaigns_finish_expired()
+
+
+@shared_task(name="hits.pipeline_advance", **TASK_OPTIONS)
+def advance_pipeline(self, pipeline_id: int) -> str:
+    return pipeline_advance(pipeline_id=pipeline_id)
+
+
+@shared_task(name="hits.pipelines_sweep", **TASK_OPTIONS)
+def pipelines_sweep(self) -> int:
+    """Advance every running pipeline (the safety net for a lost or failed task)."""
+    moved = 0
+    for pk in pipelines_running_ids():
+        moved += pipeline_advance(pipeline_id=pk) in ("grouping", "done")
+    return moved

@@ -51,6 +51,7 @@ EVENTS: dict[str, str] = {
     "assignment.submitted": "A worker submitted an assignment of the client's campaign.",
     "goal_model.trained": "A goal-model version finished training (ready or failed).",
     "robot_job.created": "A robot job was created for the client: its id, kind, key and payload.",
+    "pipeline.finished": "An outline -> group pipeline finished: its id, campaigns and clusters.",
 }
 
 

@@ -21,6 +21,7 @@ from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, GoldSource, Le
 from hits.qualifications import describe, unmet_requirements, worker_record
 
 from .outline import outline_image_advance
+from .pipelines import pipeline_nudge
 from .quality import gold_record, gold_result_score, hit_overlap_update, worker_is_blocked
 
 S = Assignment.Status
@@ -227,6 +228,7 @@ def assignment_approve(
         },
     )
     outline_image_advance(assignment=assignment)  # outline HITs: re-post the image or retire it
+    pipeline_nudge(campaign_id=campaign.pk)  # a pipeline's stage may be complete now
     return True
 
 
@@ -242,6 +244,7 @@ def assignment_reject(*, assignment: Assignment, feedback: str, now=None) -> boo
     )
     if rejected:
         outline_image_advance(assignment=assignment)  # a rejection may complete a round too
+        pipeline_nudge(campaign_id=Assignment.objects.get(pk=assignment.pk).hit.campaign_id)
     return rejected
 
 

@@ -30,6 +30,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from django.core.exceptions import ObjectDoesNotExist
 from django.db import transaction
 from django.db.models import Count, Prefetch
 
@@ -135,6 +136,15 @@ def outline_image_advance(*, assignment: Assignment) -> OutlineStep:
 # --------------------------------------------------------------------------- COCO
 
 
+def _answers_standing(hit: HIT) -> list[Any]:
+    """The approved answers of ``hit`` (prefetched as ``approved``), or a supervisor's."""
+    try:
+        decided = hit.adjudication
+    except ObjectDoesNotExist:
+        return [a.answer for a in hit.approved]
+    return [decided.answer] if decided.answer is not None else []
+
+
 def outline_campaign_coco(
     *, campaign: Campaign, segmentation: Literal["rle", "polygon"] = "rle"
 ) -> dict[str, Any]:
@@ -145,7 +155,8 @@ def outline_campaign_coco(
     rounds (:func:`hits.kinds.outline.image_objects`), its category from the object's name,
     ``score`` the agreement and ``support`` the number of workers. ``segmentation``:
     compressed RLE (exact) or polygons traced from the mask. Gold HITs are left out, and so
-    are outlines a robot gave with the first HIT (they are not the workers' work).
+    are outlines a robot gave with the first HIT (they are not the workers' work). A HIT a
+    supervisor decided counts with the decided answer only (none after *reject all*).
     """
     if campaign.kind != KIND:
         raise ValueError(f"campaign {campaign.pk} is a {campaign.kind!r} campaign, not outline")
@@ -153,6 +164,7 @@ def outline_campaign_coco(
     approved = Assignment.objects.filter(status=S.APPROVED).order_by("submitted_at", "id")
     hits = (
         HIT.objects.filter(campaign=campaign, is_gold=False)
+        .select_related("adjudication")
         .prefetch_related(Prefetch("assignments", queryset=approved, to_attr="approved"))
         .order_by("id")
     )
@@ -174,7 +186,7 @@ def outline_campaign_coco(
             int(first["height"]),
             image_id=image_id,
         )
-        history = [(h.payload, [a.answer for a in h.approved]) for h in image_hit_list]
+        history = [(h.payload, _answers_standing(h)) for h in image_hit_list]
         for obj in image_objects(history, match_iou=config["match_iou"]):
             builder.add_annotation(
                 image_id,

@@ -58,6 +58,11 @@ API_RULES: dict[tuple[str, str], str] = {
     ("POST", "/api/v1/campaigns/{id}/pause/"): ROBOT,
     ("POST", "/api/v1/campaigns/{id}/finish/"): ROBOT,
     ("GET", "/api/v1/campaigns/{id}/results/"): ROBOT,
+    ("POST", "/api/v1/campaigns/grading/"): ROBOT,
+    ("GET", "/api/v1/campaigns/{id}/consensus/"): ROBOT,
+    ("GET", "/api/v1/pipelines/"): ROBOT,
+    ("POST", "/api/v1/pipelines/"): ROBOT,
+    ("GET", "/api/v1/pipelines/{id}/"): ROBOT,
     # the game (tilegame.api)
     ("GET", "/api/v1/game/sessions/"): WORKER,
     ("POST", "/api/v1/game/sessions/"): WORKER,
@@ -303,6 +308,15 @@ def _robot_job(robot) -> tuple[int, Callable[[], Any]]:
     return made.pk, lambda: RobotJob.objects.filter(pk=made.pk).values().get()
 
 
+def _pipeline(robot) -> tuple[int, Callable[[], Any]]:
+    from hits.models import Pipeline
+    from hits.services.pipelines import pipeline_create
+    from tests.labels.factories import stored_image
+
+    made = pipeline_create(owner_client=robot[0], image_ids=[stored_image(robot[0]).pk])
+    return made.pk, lambda: Pipeline.objects.filter(pk=made.pk).values().get()
+
+
 def _game_session(worker_client, robot) -> tuple[int, Callable[[], Any]]:
     from tests.tilegame.game_factories import Player, playable_group
     from tilegame.models import GameSession
@@ -328,6 +342,8 @@ OWNED: dict[str, str] = {
     "/api/v1/campaigns/{id}/pause/": "campaign",
     "/api/v1/campaigns/{id}/finish/": "campaign",
     "/api/v1/campaigns/{id}/results/": "campaign",
+    "/api/v1/campaigns/{id}/consensus/": "campaign",
+    "/api/v1/pipelines/{id}/": "pipeline",
     "/api/v1/game/sessions/{id}/": "game_session",
     "/api/v1/game/sessions/{id}/moves/": "game_session",
     "/api/v1/robot-jobs/{id}/": "robot_job",
@@ -374,6 +390,7 @@ def test_someone_elses_object_is_404_and_stays_unchanged(
             "label_request": _label_request,
             "own_group": _own_group,
             "robot_job": _robot_job,
+            "pipeline": _pipeline,
         }[builder](robot)
     owner_api = worker_client if builder == "game_session" else robot_api
     outsider = session_client(stranger) if builder == "game_session" else other_robot_api
@@ -398,6 +415,7 @@ LISTS = {
     "/api/v1/attribute-groups/": "own_group",
     "/api/v1/campaigns/": "campaign",
     "/api/v1/robot-jobs/": "robot_job",
+    "/api/v1/pipelines/": "pipeline",
 }
 
 
@@ -416,6 +434,7 @@ def test_another_clients_lists_and_filters_show_none_of_robot_as_objects(
         "own_group": _own_group(robot)[0],
         "campaign": _campaign(robot_api)[0],
         "robot_job": _robot_job(robot)[0],
+        "pipeline": _pipeline(robot)[0],
     }
     for path, kind in LISTS.items():
         mine = {row["id"] for row in robot_api.get(path).json()["results"]}
