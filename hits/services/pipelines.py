@@ -32,6 +32,7 @@ pipeline's campaigns enqueue ``hits.pipeline_advance`` after commit
 from __future__ import annotations
 
 import io
+import re
 from collections import defaultdict
 from datetime import timedelta
 from decimal import Decimal
@@ -47,6 +48,7 @@ from crowdplatform.core.errors import InvalidInput
 from crowdplatform.media.models import Image
 from crowdplatform.media.services import image_store
 from crowdplatform.webhooks.services import delivery_create
+from hits.kinds import KindValidationError
 from hits.kinds.group import MAX_CROPS, group_consensus
 from hits.kinds.group import clean_config as group_config_clean
 from hits.kinds.outline import UNNAMED, image_objects
@@ -151,7 +153,29 @@ def pipeline_create(
     }
     title = (title or "").strip()[:150] or f"Outline and group {len(image_ids)} images"
     owner = {"owner_client": owner_client, "owner_user": owner_user}
-    campaign = campaign_create(
+    try:
+        campaign = _post_outline(title, image_ids, settings, owner)
+    except KindValidationError as exc:
+        raise KindValidationError(
+            {
+                re.sub(r"^payloads\[(\d+)\]\.image_id$", r"image_ids[\1]", k): v
+                for k, v in exc.errors.items()
+            }
+        ) from None
+    return Pipeline.objects.create(
+        title=title,
+        image_ids=list(image_ids),
+        settings=settings,
+        outline_campaign=campaign,
+        callback_url=callback_url,
+        **owner,
+    )
+
+
+def _post_outline(
+    title: str, image_ids: list[int], settings: dict[str, Any], owner: dict[str, Any]
+) -> Campaign:
+    return campaign_create(
         kind="outline",
         title=f"{title}: outline"[:200],
         description="Outline every object in the image and name it.",
@@ -163,14 +187,6 @@ def pipeline_create(
         items=[HitItem(payload={"image_id": i}) for i in image_ids],
         publish=True,
         **_stage_fields(settings["outline"]),
-        **owner,
-    )
-    return Pipeline.objects.create(
-        title=title,
-        image_ids=list(image_ids),
-        settings=settings,
-        outline_campaign=campaign,
-        callback_url=callback_url,
         **owner,
     )
 
