@@ -219,6 +219,48 @@ class Client:
     def campaign_results(self, campaign_id: int) -> Any:
         return self.request("GET", f"/api/v1/campaigns/{campaign_id}/results/")
 
+    # -- outline, group, grade -------------------------------------------------------------
+    def create_grading_campaign(
+        self, items: Sequence[Mapping[str, Any]], **options: Any
+    ) -> dict[str, Any]:
+        """A grade campaign over ``items`` (``set_size``, ``repeats``, ``publish``, ...)."""
+        body = {"items": [dict(i) for i in items], **options}
+        result: dict[str, Any] = self.request("POST", "/api/v1/campaigns/grading/", json=body)
+        return result
+
+    def campaign_consensus(self, campaign_id: int) -> dict[str, Any]:
+        """Outline: ``coco`` (RLE masks); group: ``clusters``; grade: ``winners``/``unusable``."""
+        result: dict[str, Any] = self.request(
+            "GET", f"/api/v1/campaigns/{campaign_id}/consensus/"
+        )
+        return result
+
+    def create_pipeline(self, image_ids: Sequence[int], **options: Any) -> dict[str, Any]:
+        """Outline these images, group the consensus masks, return the clusters."""
+        body = {"image_ids": list(image_ids), **options}
+        result: dict[str, Any] = self.request("POST", "/api/v1/pipelines/", json=body)
+        return result
+
+    def pipeline(self, pipeline_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self.request("GET", f"/api/v1/pipelines/{pipeline_id}/")
+        return result
+
+    def pipelines(self) -> Iterator[dict[str, Any]]:
+        return self.paginate("/api/v1/pipelines/")
+
+    def wait_for_pipeline(
+        self, pipeline_id: int, *, timeout: float = 3600.0, interval: float = 10.0
+    ) -> dict[str, Any]:
+        """Poll until the pipeline is no longer running; TimeoutError after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while True:
+            found = self.pipeline(pipeline_id)
+            if found["status"] != "running":
+                return found
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"pipeline {pipeline_id} still at {found['stage']}")
+            time.sleep(interval)
+
     # -- goal-based imitation ------------------------------------------------------------
     def imitation_infer(self, grid: Sequence[int], missing: Sequence[str | int] = ()) -> Any:
         return self.request(

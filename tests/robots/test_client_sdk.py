@@ -103,3 +103,19 @@ def test_ground_truth_group_is_readable(sdk):
     ground_truth(group, "soft")
     names = [a["name"] for a in next(iter(sdk.attribute_groups()))["attributes"]]
     assert set(names) == {"soft", "medium", "hard"}
+
+
+def test_a_robot_grades_items_and_runs_a_pipeline_through_the_sdk(sdk):
+    items = [{"id": f"m{i}", "kind": "image", "url": f"/media/m{i}.png"} for i in range(4)]
+    campaign = sdk.create_grading_campaign(items, repeats=1, publish=True)
+    assert campaign["kind"] == "grade" and campaign["status"] == "published"
+    consensus = sdk.campaign_consensus(campaign["id"])
+    assert consensus["winners"] == {} and consensus["unusable"] == []
+    image = sdk.upload_image(io.BytesIO(png_bytes(80, 60)))
+    pipeline = sdk.create_pipeline([image["id"]], title="cups")
+    assert (pipeline["stage"], pipeline["status"]) == ("outline", "running")
+    assert sdk.pipeline(pipeline["id"])["outline_campaign"] == pipeline["outline_campaign"]
+    assert [p["id"] for p in sdk.pipelines()] == [pipeline["id"]]
+    with pytest.raises(CrowdPlatformError) as refused:
+        sdk.create_pipeline([])
+    assert refused.value.status == 400 and "image_ids" in refused.value.payload
