@@ -149,6 +149,26 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
         qs = super().get_queryset(request).filter(owned_filter(request.user))
         return campaigns_with_progress(qs.select_related("owner_user", "owner_client"))
 
+    def get_fieldsets(self, request, obj=None):
+        """One fieldset per kind with settings (only the campaign's kind once it has one)."""
+        sets = list(super().get_fieldsets(request, obj))
+        labels = dict(kind_choices())
+        for kind_name, names in CampaignAdminForm.kind_settings.items():
+            if obj is not None and obj.pk and obj.kind != kind_name:
+                continue
+            sets.insert(
+                1 + len([s for s in sets if str(s[0]).endswith("settings")]),
+                (
+                    f"{labels.get(kind_name, kind_name)}: {kind_name} settings",
+                    {
+                        "fields": names,
+                        "description": f"Used when the kind is {kind_name}; a changed "
+                        "field overrides the same key of the JSON settings.",
+                    },
+                ),
+            )
+        return sets
+
     def get_form(self, request, obj=None, change=False, **kwargs):
         form = super().get_form(request, obj, change, **kwargs)
         if "config" in form.base_fields:

@@ -10,7 +10,7 @@ from django.core.validators import MaxValueValidator, MinValueValidator
 
 from crowdplatform.core.errors import ApplicationError
 
-from .kinds import KindValidationError, kind_choices
+from .kinds import KindValidationError, get_kind, kind_choices
 from .models import QUALITY_FIELDS, Campaign, QualificationQuestion
 from .services.campaigns import (
     LOCKED_AFTER_PUBLISHING,
@@ -73,6 +73,8 @@ class CampaignAdminForm(forms.ModelForm):
     admin then writes through ``campaign_create`` / ``campaign_update``."""
 
     kind = forms.ChoiceField(choices=())
+    #: kind -> names of its setting fields (filled in by :func:`_with_kind_settings`).
+    kind_settings: dict[str, list[str]] = {}
 
     class Meta:
         model = Campaign
@@ -81,6 +83,16 @@ class CampaignAdminForm(forms.ModelForm):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.fields["kind"].choices = kind_choices()
+        if "config" in self.fields:
+            self.fields["config"].required = False
+            self.fields["config"].label = "Settings as JSON (advanced)"
+        if self.instance.pk:  # the stored settings, not the defaults
+            stored = self.instance.config or {}
+            prefix = f"{self.instance.kind}__"
+            for name in self.kind_settings.get(self.instance.kind, []):
+                setting = name.removeprefix(prefix)
+                if setting in stored:
+                    self.initial[name] = stored[setting]
         for name, example in DURATION_EXAMPLES.items():
             field = self.fields[name]
             field.help_text = f"{field.help_text} Days, then hours:minutes:seconds, e.g. {example}."
@@ -106,9 +118,24 @@ class CampaignAdminForm(forms.ModelForm):
         }
 
     def _kind_errors(self, exc: KindValidationError) -> None:
+        kind_name = self.cleaned_data.get("kind", "")
         for field, message in exc.errors.items():
             name = str(field).removeprefix("config.").removeprefix("config")
-            self.add_error("config", f"{name}: {message}" if name else str(message))
+            setting = f"{kind_name}__{name}"
+            if name and setting in self.fields and setting in self.changed_data:
+                self.add_error(setting, str(message))
+            else:
+                self.add_error("config", f"{name}: {message}" if name else str(message))
+
+    def _settings_into(self, kind_name: str, config: dict[str, Any]) -> dict[str, Any]:
+        """The JSON settings with every setting field the requester changed on top."""
+        out = dict(config)
+        prefix = f"{kind_name}__"
+        for name in self.kind_settings.get(kind_name, []):
+            value = self.cleaned_data.get(name)
+            if name in self.changed_data and value not in (None, ""):
+                out[name.removeprefix(prefix)] = value
+        return out
 
     def clean(self) -> dict[str, Any]:
         data = super().clean()
@@ -120,6 +147,7 @@ class CampaignAdminForm(forms.ModelForm):
         if not isinstance(config, dict):
             self.add_error("config", "The config must be a JSON object.")
             return data
+        config = data["config"] = self._settings_into(data["kind"], config)
         if not self.instance.pk:
             try:
                 data["config"] = kind_config_clean(kind_name=data["kind"], config=config)
@@ -148,6 +176,76 @@ class CampaignAdminForm(forms.ModelForm):
             if "config" in changes and "config" in data:
                 data["config"] = changes["config"]
         return data
+
+
+# --------------------------------------------------------------------------- kind settings
+
+
+def setting_field_name(kind_name: str, setting: str) -> str:
+    return f"{kind_name}__{setting}"
+
+
+def kind_setting_fields() -> dict[str, dict[str, forms.Field]]:
+    """Form fields for every kind with a ``config_schema``: kind -> {field name -> field}.
+
+    The type and default come from the kind's cleaned default config (``validate_config({})``),
+    the help text, choices and bounds from ``config_schema``; settings without a default
+    value (e.g. the grade kind's ``source_campaign``) are left to the JSON field.
+    """
+    out: dict[str, dict[str, forms.Field]] = {}
+    for kind_name, label in kind_choices():
+        kind = get_kind(kind_name)
+        schema = getattr(kind, "config_schema", None)
+        if not schema:
+            continue
+        try:
+            defaults = kind.validate_config({})
+        except KindValidationError:
+            continue
+        fields: dict[str, forms.Field] = {}
+        for setting, spec in schema.items():
+            default = defaults.get(setting)
+            common: dict[str, Any] = {
+                "required": False,
+                "initial": default,
+                "label": setting.replace("_", " "),
+                "help_text": f"{spec.get('help', '')} Default: {default}.".strip(),
+            }
+            bounds = {
+                k: v
+                for k, v in (("min_value", spec.get("min")), ("max_value", spec.get("max")))
+                if v is not None
+            }
+            field: forms.Field
+            if "choices" in spec:
+                field = forms.ChoiceField(choices=[(c, c) for c in spec["choices"]], **common)
+            elif isinstance(default, bool):
+                field = forms.BooleanField(**common)
+            elif isinstance(default, int):
+                field = forms.IntegerField(**common, **bounds)
+            elif isinstance(default, float):
+                field = forms.FloatField(**common, **bounds)
+            elif isinstance(default, str):
+                field = forms.CharField(**common)
+            else:
+                continue
+            fields[setting_field_name(kind_name, setting)] = field
+        if fields:
+            out[kind_name] = fields
+    return out
+
+
+def _with_kind_settings(cls: type[CampaignAdminForm]) -> type[CampaignAdminForm]:
+    """Declare the kinds' setting fields on the form (the admin builds its form class from
+    the declared fields, so they must exist before a request)."""
+    cls.kind_settings = {k: list(f) for k, f in kind_setting_fields().items()}
+    for fields in kind_setting_fields().values():
+        cls.base_fields.update(fields)
+        cls.declared_fields.update(fields)
+    return cls
+
+
+CampaignAdminForm = _with_kind_settings(CampaignAdminForm)
 
 
 class HitUploadForm(forms.Form):

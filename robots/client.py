@@ -230,9 +230,7 @@ class Client:
 
     def campaign_consensus(self, campaign_id: int) -> dict[str, Any]:
         """Outline: ``coco`` (RLE masks); group: ``clusters``; grade: ``winners``/``unusable``."""
-        result: dict[str, Any] = self.request(
-            "GET", f"/api/v1/campaigns/{campaign_id}/consensus/"
-        )
+        result: dict[str, Any] = self.request("GET", f"/api/v1/campaigns/{campaign_id}/consensus/")
         return result
 
     def create_pipeline(self, image_ids: Sequence[int], **options: Any) -> dict[str, Any]:

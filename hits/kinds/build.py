@@ -330,6 +330,21 @@ def render_model(answer: dict[str, Any], payload: dict[str, Any]) -> str:
 
 class BuildKind:
     name = "build"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "data_source": {
+            "help": "local: local demonstrators; crowd: online workers (kept with the data).",
+            "choices": DATA_SOURCES,
+        },
+        "instruction_variant": {
+            "help": "Which instructions the page shows.",
+            "choices": INSTRUCTION_VARIANTS,
+        },
+        "specified": {
+            "help": "full: the HIT names the parts; partial: the worker names them.",
+            "choices": SPECIFIED,
+        },
+    }
     label = "Build a block model (9 × 9 grid)"
     template = "hits/kinds/build.html"
 

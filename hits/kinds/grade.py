@@ -319,6 +319,14 @@ def render_grades(answer: Mapping[str, Any], payload: Mapping[str, Any]) -> str:
 
 class GradeKind:
     name = "grade"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "unusable_below": {
+            "help": "A group whose best mean grade is below this is reported unusable.",
+            "min": LOW,
+            "max": HIGH,
+        },
+    }
     label = "Grade a set of items side by side (1 bad … 10 perfect)"
     template = "hits/kinds/grade.html"
 

@@ -344,6 +344,19 @@ def render_bins(
 
 class GroupKind:
     name = "group"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "min_size": {
+            "help": "Clusters with fewer crops are dropped from the consensus.",
+            "min": 1,
+            "max": 1000,
+        },
+        "gold_min_ari": {
+            "help": "Adjusted Rand index an answer needs with the gold partition.",
+            "min": -1,
+            "max": 1,
+        },
+    }
     label = "Group object crops into bins (one bin per object)"
     template = "hits/kinds/group.html"
 

@@ -568,6 +568,27 @@ def render_outlines(answer: Mapping[str, Any], payload: Mapping[str, Any]) -> st
 
 class OutlineKind:
     name = "outline"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "min_area": {"help": "Smallest polygon area accepted, in square pixels.", "min": 0},
+        "all_done_rule": {
+            "help": "one: one worker's all done takes the image out of the pool (the seed's "
+            "rule); majority: more than half of the last k answers.",
+            "choices": RULES,
+        },
+        "all_done_k": {"help": "k, the window of the majority rule.", "min": 1, "max": 25},
+        "match_iou": {
+            "help": "Mean IoU at which outlines of different workers are one object.",
+            "min": 0.05,
+            "max": 1,
+        },
+        "gold_iou": {
+            "help": "IoU an outline needs with a reference object of a gold HIT.",
+            "min": 0.05,
+            "max": 1,
+        },
+        "max_rounds": {"help": "HITs one image gets at most (each re-post is a round).", "min": 1},
+    }
     free_form_answers = True  # identical outlines from two accounts are suspicious
     label = "Outline objects in an image (polygons, named)"
     template = "hits/kinds/outline.html"

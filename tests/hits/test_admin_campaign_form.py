@@ -63,3 +63,52 @@ def test_progress_comes_right_after_the_status(desk, requester):
     page = desk.get("/admin/hits/campaign/").content.decode()
     columns = re.findall(r'<th scope="col" class="[^"]*column-(\w+)', page)
     assert columns[:3] == ["title", "status", "progress"]
+
+
+def _outline_form(**extra):
+    return {
+        "kind": "outline",
+        "title": "Outline the kitchen",
+        "reward": "0.10",
+        "assignments_per_hit": 3,
+        "assignment_duration": "00:20:00",
+        "lifetime": "7 00:00:00",
+        "auto_approval_delay": "3 00:00:00",
+        "config": "",
+        "spam_min_gold": 3,
+        "spam_max_upper": "0.4",
+        "gold_share": "0.1",
+        "overlap_confidence": "0.95",
+        "overlap_max_width": "1.0",
+        "requirements-TOTAL_FORMS": 0,
+        "requirements-INITIAL_FORMS": 0,
+        **extra,
+    }
+
+
+def test_each_kind_setting_is_a_field_with_help_and_creates_the_campaign_without_json(desk):
+    page = desk.get(ADD).content.decode()
+    assert 'name="outline__all_done_rule"' in page and 'name="group__min_size"' in page
+    assert "Clusters with fewer crops are dropped from the consensus." in page
+    assert '<option value="majority">majority</option>' in page
+    response = desk.post(
+        ADD,
+        _outline_form(
+            outline__all_done_rule="majority", outline__all_done_k="5", outline__min_area="40"
+        ),
+    )
+    assert response.status_code == 302, response.content.decode()[:3000]
+    campaign = Campaign.objects.get(title="Outline the kitchen")
+    assert campaign.config["all_done_rule"] == "majority"
+    assert campaign.config["all_done_k"] == 5 and campaign.config["min_area"] == 40.0
+    assert campaign.config["max_rounds"] == 10  # untouched settings keep their defaults
+    edit = desk.get(f"/admin/hits/campaign/{campaign.pk}/change/").content.decode()
+    assert 'name="outline__all_done_k" value="5"' in edit
+    assert 'name="group__min_size"' not in edit  # only the campaign's own kind
+
+
+def test_a_bad_setting_is_an_error_on_its_field(desk):
+    response = desk.post(ADD, _outline_form(outline__all_done_k="99"))
+    assert response.status_code == 200
+    assert "Ensure this value is less than or equal to 25." in response.content.decode()
+    assert not Campaign.objects.filter(title="Outline the kitchen").exists()
