@@ -111,6 +111,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
         "export_results_json",
         "export_demonstrations_csv",
         "export_demonstrations_json",
+        "export_coco",
     ]
     fieldsets = (
         (None, {"fields": ("kind", "title", "description", "instructions", "config")}),
@@ -228,7 +229,15 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
     def tools(self, obj: Campaign) -> str:
         if obj.pk is None:
             return "Save the campaign, then upload its HITs."
-        return format_html(
+        images = (
+            format_html(
+                '<a href="{}">Upload images</a> · ',
+                reverse("admin:hits_campaign_images", args=[obj.pk]),
+            )
+            if obj.kind == "outline"
+            else ""
+        )
+        links = format_html(
             '<a href="{}">Upload HITs (CSV/JSON)</a> · <a href="{}">{} HITs</a> · '
             '<a href="{}">Review submitted work</a>',
             reverse("admin:hits_campaign_upload", args=[obj.pk]),
@@ -237,6 +246,7 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
             reverse("admin:hits_assignment_changelist")
             + f"?campaign={obj.pk}&status__exact=submitted",
         )
+        return format_html("{}{}", images, links)
 
     # -- state actions ----------------------------------------------------------------
 
@@ -288,7 +298,14 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
         demos = demonstrations(campaign_ids=list(queryset.values_list("pk", flat=True)))
         return download(demonstrations_json(demos), "demonstrations", "json", "application/json")
 
+    @admin.action(description="Export the outline consensus as COCO (one campaign)")
+    def export_coco(self, request, queryset) -> HttpResponse | None:
+        return admin_kinds.export_coco(self, request, queryset)
+
     # -- bulk upload ------------------------------------------------------------------
+
+    def images_view(self, request: HttpRequest, campaign_id: int) -> HttpResponse:
+        return admin_kinds.image_upload_view(self, request, campaign_id)
 
     def get_urls(self):
         return [
@@ -296,6 +313,11 @@ class CampaignAdmin(TenantAdminMixin, admin.ModelAdmin):
                 "<int:campaign_id>/upload/",
                 self.admin_site.admin_view(self.upload_view),
                 name="hits_campaign_upload",
+            ),
+            path(
+                "<int:campaign_id>/images/",
+                self.admin_site.admin_view(self.images_view),
+                name="hits_campaign_images",
             ),
             *super().get_urls(),
         ]
@@ -511,4 +533,4 @@ class LedgerEntryAdmin(TenantAdminMixin, admin.ModelAdmin):
 
 
 # The review of assignments registers itself.
-from . import admin_review  # noqa: E402,F401
+from . import admin_kinds, admin_review  # noqa: E402,F401

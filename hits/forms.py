@@ -193,7 +193,7 @@ def kind_setting_fields() -> dict[str, dict[str, forms.Field]]:
     value (e.g. the grade kind's ``source_campaign``) are left to the JSON field.
     """
     out: dict[str, dict[str, forms.Field]] = {}
-    for kind_name, label in kind_choices():
+    for kind_name, _label in kind_choices():
         kind = get_kind(kind_name)
         schema = getattr(kind, "config_schema", None)
         if not schema:
