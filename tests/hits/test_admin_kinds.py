@@ -132,9 +132,7 @@ def test_coco_export_action_downloads_the_consensus(desk, requester):
     rle = {**ann["segmentation"], "counts": ann["segmentation"]["counts"].encode()}
     assert int(cocomask.area(rle)) == ann["area"] > 1000
     # a non-outline selection is refused with a message
-    other = Campaign.objects.create(
-        kind="yesno", title="yn", owner_user=requester, **{k: v for k, v in TERMS.items()}
-    )
+    other = Campaign.objects.create(kind="yesno", title="yn", owner_user=requester, **TERMS)
     refused = desk.post(
         "/admin/hits/campaign/",
         {"action": "export_coco", "_selected_action": [other.pk]},
