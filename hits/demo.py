@@ -4,7 +4,8 @@
   robot client (as if through ``POST /api/v1/campaigns/``), four classes, 3 workers each;
 * "Rate ten houses" -- a rate campaign of the requester, ten generated house models;
 * "Name the parts yourself" -- a partially specified build campaign open only to workers
-  who passed the qualification test "Grid basics" (three multiple-choice questions).
+  who passed the qualification test "Grid basics" (three multiple-choice questions);
+* outline, group and grade campaigns and a supervisor account (:mod:`hits.demo_kinds`).
 
 A kind may offer ``example_config()`` / ``example_payloads()``; they are used when present,
 otherwise the payloads below (valid per the contract in hits.kinds) are used.
@@ -16,6 +17,7 @@ from datetime import timedelta
 from decimal import Decimal
 from typing import Any
 
+from . import demo_kinds
 from .kinds import KindValidationError, get_kind
 from .models import Campaign, QualificationQuestion, QualificationType
 from .services import HitItem, RequirementSpec, campaign_create
@@ -157,3 +159,4 @@ def load(ctx) -> None:
         reward=Decimal("0.20"),
         requirements=[RequirementSpec(comparator="exists", qualification_type=qtype)],
     )
+    demo_kinds.load(ctx, house_grid)  # outline, group, grade and a supervisor

@@ -22,7 +22,8 @@ def test_load_demo_creates_hit_campaigns_once(settings, tmp_path, django_user_mo
         HIT.objects.count(),
         QualificationType.objects.count(),
     ) == counts
-    assert set(Campaign.objects.values_list("kind", flat=True)) == {"build", "rate"}
+    kinds = set(Campaign.objects.values_list("kind", flat=True))
+    assert kinds == {"build", "rate", "outline", "group", "grade"}
     assert set(Campaign.objects.values_list("status", flat=True)) == {"published"}
     robot = RobotClient.objects.get(name="demo-robot")
     assert Campaign.objects.filter(owner_client=robot, kind="build").exists()
@@ -31,3 +32,17 @@ def test_load_demo_creates_hit_campaigns_once(settings, tmp_path, django_user_mo
     assert {"Build a model for the robot", "Rate ten houses"} <= open_titles
     locked = {c.title: tests for c, _, tests in campaigns_locked_for(worker=worker)}
     assert [t.name for t in locked["Name the parts yourself"]] == ["Grid basics"]
+
+
+def test_load_demo_has_a_supervisor_with_an_item_to_adjudicate(settings, tmp_path, client):
+    from hits.demo_kinds import SUPERVISOR_PASSWORD
+
+    settings.VAR_DIR = tmp_path
+    call_command("load_demo")
+    assert client.login(username="supervisor", password=SUPERVISOR_PASSWORD)
+    page = client.get("/hits/supervise/").content.decode()
+    assert "Grade eight houses" in page and "spread" in page
+    outline = Campaign.objects.get(title="Outline the objects on the table")
+    assert outline.hits.count() == 3
+    group = Campaign.objects.get(title="Sort the objects")
+    assert len(group.hits.get().payload["crops"]) == 12
