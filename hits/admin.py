@@ -384,7 +384,12 @@ class HITAdmin(TenantAdminMixin, admin.ModelAdmin):
         "gold_answer",
         "mturk_hit_id",
         "created_at",
+        "consensus",
     )
+
+    @admin.display(description="consensus (approved answers, or a supervisor's decision)")
+    def consensus(self, obj: HIT) -> str:
+        return admin_kinds.consensus_html(obj)
 
     def get_queryset(self, request):
         return (

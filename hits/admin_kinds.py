@@ -25,6 +25,7 @@ from django.db.models import Q
 from django.http import HttpRequest, HttpResponse
 from django.shortcuts import get_object_or_404, redirect
 from django.template.response import TemplateResponse
+from django.utils.html import format_html
 
 from crowdplatform.accounts.models import RobotClient
 from crowdplatform.core.errors import ApplicationError, InvalidInput
@@ -33,12 +34,12 @@ from crowdplatform.media.models import Image
 from crowdplatform.media.services import image_store
 
 from .exports import download
-from .kinds import KindValidationError
-from .models import Adjudication, Campaign, Pipeline, SupervisorGrant
+from .kinds import KindValidationError, get_kind
+from .models import HIT, Adjudication, Assignment, Campaign, Pipeline, SupervisorGrant
 from .services import CampaignStateError, HitItem, hits_add
 from .services.outline import outline_campaign_coco
 from .services.pipelines import pipeline_create
-from .services.supervision import supervisor_grant
+from .services.supervision import consensus_answer, supervisor_grant
 
 MAX_FILES = 200
 
@@ -147,6 +148,33 @@ def image_upload_view(model_admin, request: HttpRequest, campaign_id: int) -> Ht
         "what": "images",
     }
     return TemplateResponse(request, "hits/admin/upload.html", context)
+
+
+def consensus_html(hit: HIT) -> str:
+    """The HIT's consensus drawn by its kind: merged masks over the image (outline), the
+    clusters as rows of crops (group), the rounded mean grades as bars (grade)."""
+    decided = Adjudication.objects.filter(hit=hit).first()
+    kind = get_kind(hit.campaign.kind)
+    if decided is not None:
+        if decided.answer is None:
+            return format_html("<em>A supervisor rejected every answer: {}</em>", decided.reason)
+        answer = decided.answer
+    else:
+        answers = list(
+            Assignment.objects.filter(hit=hit, status=Assignment.Status.APPROVED)
+            .order_by("submitted_at", "id")
+            .values_list("answer", flat=True)
+        )
+        try:
+            answer = consensus_answer(campaign=hit.campaign, hit=hit, answers=answers)
+        except (KeyError, TypeError, ValueError):
+            answer = None
+        if answer is None:
+            return "—"
+    try:
+        return format_html("{}", kind.render_answer(answer, hit.payload))
+    except (KeyError, TypeError, ValueError):
+        return "—"
 
 
 def export_coco(model_admin, request: HttpRequest, queryset) -> HttpResponse | None:

@@ -122,7 +122,9 @@ class ConsensusSerializer(serializers.Serializer):
         allow_null=True, help_text="outline: COCO instances, segmentation as compressed RLE."
     )
     clusters = serializers.JSONField(
-        allow_null=True, help_text="group: clusters of crop ids over the whole campaign."
+        allow_null=True,
+        help_text="group: clusters over every HIT's answers, crop ids taken as global (as the "
+        "pipeline's mask:<image>:<n>); each HIT's own clusters are in hits[].aggregate.",
     )
     winners = serializers.JSONField(allow_null=True, help_text="grade: group -> best item.")
     unusable = serializers.JSONField(

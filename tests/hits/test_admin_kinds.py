@@ -170,3 +170,23 @@ def test_a_pipeline_is_started_from_the_admin(desk, requester):
     assert (pipeline.owner_user, pipeline.stage) == (requester, "outline")
     assert pipeline.outline_campaign.status == "published"
     assert pipeline.settings["group_config"]["min_size"] == 2
+
+
+def test_the_hit_page_draws_the_consensus(desk, requester):
+    crops = [{"id": f"c{i}", "image_url": f"/media/c{i}.png"} for i in range(4)]
+    campaign = campaign_create(
+        kind="group",
+        title="g",
+        owner_user=requester,
+        items=[HitItem(payload={"crops": crops})],
+        publish=True,
+        config={"min_size": 2},
+        **TERMS,
+    )
+    hit = HIT.objects.get(campaign=campaign)
+    for _ in range(2):
+        a = assignment_accept(hit=hit, worker=UserFactory(password=None))
+        answer = {"bins": [["c0", "c1"], ["c2", "c3"]]}
+        assignment_approve(assignment=assignment_submit(assignment=a, answer=answer))
+    page = desk.get(f"/admin/hits/hit/{hit.pk}/change/").content.decode()
+    assert page.count('class="group-answer-bin"') == 2
