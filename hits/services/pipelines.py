@@ -369,7 +369,7 @@ def pipeline_advance(*, pipeline_id: int) -> str:
     ``"done"`` (clusters stored), or the pipeline's status when it no longer runs.
     """
     pipeline = (
-        Pipeline.objects.select_for_update()
+        Pipeline.objects.select_for_update(of=("self",))
         .select_related("outline_campaign", "group_campaign", "owner_client")
         .get(pk=pipeline_id)
     )

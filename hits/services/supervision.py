@@ -172,7 +172,7 @@ def adjudication_decide(
         The HIT was already decided, is gold, the supervisor answered it, or the kind has
         no consensus to choose.
     """
-    locked = HIT.objects.select_for_update().select_related("campaign").get(pk=hit.pk)
+    locked = HIT.objects.select_for_update(of=("self",)).select_related("campaign").get(pk=hit.pk)
     campaign = locked.campaign
     supervisor_check(user=supervisor, campaign=campaign)
     reason = (reason or "").strip()
