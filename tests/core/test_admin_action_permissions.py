@@ -72,6 +72,7 @@ def test_view_only_staff_get_the_exports_and_none_of_the_writes():
         "export_results_json",
         "export_demonstrations_csv",
         "export_demonstrations_json",
+        "export_coco",
     }
     assert offered["hits.Assignment"] == {"export_selected_csv", "export_selected_json"}
     for label in ("labels.Label", "webhooks.WebhookDelivery", "accounts.RobotClient"):
