@@ -18,6 +18,9 @@ a requester in the admin) runs two campaigns, each posted when the previous one 
    clusters under the group config's ``min_size`` dropped) are stored on the pipeline
    and, for a robot with a ``callback_url``, sent as the ``pipeline.finished`` webhook.
 
+A robot's ``callback_url`` is also each stage campaign's, so the robot hears
+``assignment.submitted`` and ``campaign.finished`` of both stages (:mod:`hits.events`).
+
 A stage's campaign is *complete* when it is finished, or when every one of its HITs is
 complete (no accepted or submitted work, enough reviewed answers); a complete campaign is
 then finished (``campaign.finished`` is sent as usual).
@@ -154,7 +157,9 @@ def pipeline_create(
     title = (title or "").strip()[:150] or f"Outline and group {len(image_ids)} images"
     owner = {"owner_client": owner_client, "owner_user": owner_user}
     try:
-        campaign = _post_outline(title, image_ids, settings, owner)
+        campaign = _post_outline(
+            title, image_ids, settings, owner, callback_url if owner_client is not None else ""
+        )
     except KindValidationError as exc:
         raise KindValidationError(
             {
@@ -173,9 +178,14 @@ def pipeline_create(
 
 
 def _post_outline(
-    title: str, image_ids: list[int], settings: dict[str, Any], owner: dict[str, Any]
+    title: str,
+    image_ids: list[int],
+    settings: dict[str, Any],
+    owner: dict[str, Any],
+    callback_url: str,
 ) -> Campaign:
     return campaign_create(
+        callback_url=callback_url,
         kind="outline",
         title=f"{title}: outline"[:200],
         description="Outline every object in the image and name it.",
@@ -311,6 +321,7 @@ def _post_group(pipeline: Pipeline, crops: list[dict[str, Any]]) -> Campaign:
         publish=True,
         owner_client=pipeline.owner_client,
         owner_user=pipeline.owner_user,
+        callback_url=pipeline.callback_url if pipeline.owner_client_id else "",
         **_stage_fields(pipeline.settings.get("group") or {}),
     )
 

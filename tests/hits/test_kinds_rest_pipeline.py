@@ -5,6 +5,7 @@ when each stage's campaign is complete, idempotently, and recovers from a lost t
 from __future__ import annotations
 
 import io
+import json
 import math
 
 import numpy as np
@@ -231,6 +232,14 @@ def test_pipeline_outlines_then_groups_then_returns_clusters(django_capture_on_c
     assert body["stage"] == "done" and len(body["clusters"]["clusters"]) == 1
     delivery = WebhookDelivery.objects.get(event="pipeline.finished")
     assert delivery.subject == f"pipeline:{pipeline.pk}"
+    assert json.loads(delivery.body)["pipeline"]["clusters"] == pipeline.clusters["clusters"]
+    finished = set(
+        WebhookDelivery.objects.filter(event="campaign.finished").values_list("subject", flat=True)
+    )  # both stages' campaigns told the robot too
+    assert finished == {
+        f"campaign:{pipeline.outline_campaign_id}",
+        f"campaign:{pipeline.group_campaign_id}",
+    }
     # idempotent: advancing again changes nothing and sends nothing twice
     assert pipeline_advance(pipeline_id=pipeline.pk) == "done"
     assert Campaign.objects.filter(kind="group").count() == 1
