@@ -166,6 +166,8 @@ def test_outline_consensus_endpoint_gives_coco_rle_that_pycocotools_decodes():
         assert decoded.shape == (H, W)
         assert int(cocomask.area(rle)) == ann["area"] == int(decoded.sum())
         assert max(iou(decoded, t) for t in truths) >= 0.9
+        again = cocomask.encode(np.asfortranarray(decoded.astype(np.uint8)))
+        assert again["counts"].decode() == ann["segmentation"]["counts"]  # round trip
     assert body["hits"][0]["aggregate"]["objects"][0]["mask"]["size"] == [H, W]
 
 
