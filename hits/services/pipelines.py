@@ -379,11 +379,9 @@ def pipeline_advance(*, pipeline_id: int) -> str:
     Returns what happened: ``"waiting"``, ``"grouping"`` (the group campaign was posted),
     ``"done"`` (clusters stored), or the pipeline's status when it no longer runs.
     """
-    pipeline = (
-        Pipeline.objects.select_for_update(of=("self",))
-        .select_related("outline_campaign", "group_campaign", "owner_client")
-        .get(pk=pipeline_id)
-    )
+    # No select_related: a step that waited for the lock must see the campaign the step
+    # before it posted (a join would be evaluated on the snapshot taken before the wait).
+    pipeline = Pipeline.objects.select_for_update().get(pk=pipeline_id)
     if pipeline.status != P.Status.RUNNING:
         return pipeline.status
     if pipeline.stage == P.Stage.OUTLINE:
