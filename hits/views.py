@@ -35,6 +35,7 @@ from .selectors import (
     earnings_of,
     gold_feedback_for,
     hit_next_for,
+    is_supervisor,
     requester_name,
 )
 from .services import (
@@ -252,6 +253,9 @@ def assignment_submit_view(request: HttpRequest, assignment_id: int) -> HttpResp
     except HitRefused as refusal:
         return _refuse(request, refusal)
     campaign = assignment.hit.campaign
+    if assignment.status == S.REJECTED:  # blank or trivial work, rejected at once
+        messages.error(request, f"Your answer was not accepted. {assignment.feedback}")
+        return redirect("hits:my-work")
     messages.success(
         request,
         f"Submitted — thank you! ${campaign.reward} will be credited when the requester "
@@ -291,7 +295,11 @@ def my_work(request: HttpRequest) -> HttpResponse:
     return render(
         request,
         "hits/my_work.html",
-        {"assignments": assignments, "earnings": earnings_of(worker=request.user)},
+        {
+            "assignments": assignments,
+            "earnings": earnings_of(worker=request.user),
+            "is_supervisor": is_supervisor(request.user),
+        },
     )
 
 
