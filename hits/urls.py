@@ -28,6 +28,11 @@ urlpatterns = [
         name="submit",
     ),
     path(
+        "hits/assignments/<int:assignment_id>/reaccept/",
+        views.assignment_reaccept_view,
+        name="reaccept",
+    ),
+    path(
         "hits/assignments/<int:assignment_id>/return/",
         views.assignment_return_view,
         name="return",

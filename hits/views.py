@@ -39,6 +39,7 @@ from .selectors import (
 )
 from .services import (
     assignment_accept,
+    assignment_reaccept,
     assignment_return,
     assignment_submit,
     campaign_check_open,
@@ -94,7 +95,8 @@ def task_context(
     kind = get_kind(campaign.kind)
     seconds_left = None
     if assignment is not None and assignment.status == S.ACCEPTED:
-        seconds_left = max(0, int((assignment.deadline - timezone.now()).total_seconds()))
+        # to the millisecond: the page's countdown reaches 0 when the deadline has passed
+        seconds_left = max(0.0, round((assignment.deadline - timezone.now()).total_seconds(), 3))
     return {
         "hit": hit,
         "payload": hit.payload,
@@ -208,10 +210,13 @@ def _own_assignment(request: HttpRequest, assignment_id: int) -> Assignment:
 
 
 def _expired_redirect(request: HttpRequest, assignment: Assignment) -> HttpResponse | None:
+    """An overdue assignment expires now; its page says so and offers to take it up again
+    (the kind's draft in this browser is keyed by the assignment, so it comes back too)."""
     if assignment.status == S.ACCEPTED and assignment.deadline < timezone.now():
         Assignment.objects.filter(pk=assignment.pk, status=S.ACCEPTED).update(status=S.EXPIRED)
-        messages.error(request, "Time is up: this assignment expired and went back to the pool.")
-        return redirect("hits:list")
+        response = _render_expired(request, assignment, "")
+        response.status_code = 200
+        return response
     return None
 
 
@@ -219,6 +224,9 @@ def _render_task(
     request: HttpRequest, assignment: Assignment, *, errors: list[str] | None = None, status=200
 ) -> HttpResponse:
     active = assignment.status == S.ACCEPTED
+    kept = request.session.pop(f"hits-kept-{assignment.pk}", "") if active else ""
+    if not kept and errors is not None and active:
+        kept = request.POST.get("answer", "")  # a refused answer stays on the page
     context = task_context(
         hit=assignment.hit,
         assignment=assignment,
@@ -226,6 +234,7 @@ def _render_task(
         form_action=reverse("hits:submit", args=[assignment.pk]) if active else "",
         errors=errors,
         gold_feedback=None if active else gold_feedback_for(assignment=assignment),
+        kept_answer=kept,
     )
     return render(request, "hits/task.html", context, status=status)
 
@@ -250,6 +259,8 @@ def assignment_submit_view(request: HttpRequest, assignment_id: int) -> HttpResp
     except KindValidationError as exc:
         return _render_task(request, assignment, errors=error_lines(exc.errors), status=400)
     except HitRefused as refusal:
+        if refusal.code == "expired":
+            return _render_expired(request, assignment, request.POST.get("answer", ""))
         return _refuse(request, refusal)
     campaign = assignment.hit.campaign
     messages.success(
@@ -268,6 +279,41 @@ def assignment_submit_view(request: HttpRequest, assignment_id: int) -> HttpResp
     if request.POST.get("next") == "1":
         return campaign_accept_next(request, campaign.pk)
     return redirect("hits:list")
+
+
+def _render_expired(request: HttpRequest, assignment: Assignment, kept: str) -> HttpResponse:
+    """The time ran out before the submit: the page again, the work in it, and the offer to
+    take the HIT up again (409: nothing was recorded)."""
+    assignment.refresh_from_db()
+    context = task_context(
+        hit=assignment.hit,
+        assignment=assignment,
+        preview=True,
+        form_action="",
+        expired=True,
+        kept_answer=kept[:200_000],
+    )
+    return render(request, "hits/task.html", context, status=409)
+
+
+@login_required
+@require_POST
+def assignment_reaccept_view(request: HttpRequest, assignment_id: int) -> HttpResponse:
+    """Take an expired assignment up again, keeping the work the page sends along."""
+    assignment = _own_assignment(request, assignment_id)
+    try:
+        assignment = assignment_reaccept(assignment=assignment)
+    except HitRefused as refusal:
+        messages.error(request, refusal.message)
+        kept = request.POST.get("answer", "")
+        if kept:  # the work stays on screen even when the HIT cannot be taken up
+            return _render_expired(request, assignment, kept)
+        return redirect("hits:list")
+    kept = request.POST.get("answer", "")
+    if kept:
+        request.session[f"hits-kept-{assignment.pk}"] = kept[:200_000]
+    messages.success(request, "You have the HIT again, with a new deadline: your work is back.")
+    return redirect("hits:task", assignment_id=assignment.pk)
 
 
 @login_required

@@ -3,6 +3,7 @@
 from .assignments import (
     assignment_accept,
     assignment_approve,
+    assignment_reaccept,
     assignment_reject,
     assignment_return,
     assignment_submit,
@@ -62,6 +63,7 @@ __all__ = [
     "RequirementSpec",
     "SpammerOutcome",
     "assignment_accept",
+    "assignment_reaccept",
     "assignment_approve",
     "assignment_reject",
     "assignment_return",

@@ -219,3 +219,37 @@ def assignments_auto_approve(*, now=None, limit: int = 1000) -> int:
             assignment=Assignment(pk=pk), feedback="Approved automatically.", now=now
         )
     return approved
+
+
+def assignment_reaccept(*, assignment: Assignment, now=None) -> Assignment:
+    """Take an expired (or returned) assignment up again, with a fresh deadline.
+
+    A worker whose time ran out may want to finish the work they did (the task page keeps
+    it): if the campaign is open, they may still work on it, and the HIT has a free slot,
+    the same assignment row becomes ``accepted`` again -- one assignment per worker per HIT
+    stays true. The HIT row is locked as in :func:`assignment_accept`. Raises HitRefused
+    (``not_reopenable``, ``full``, or the campaign's and the worker's own refusals).
+    """
+    now = now or timezone.now()
+    with transaction.atomic():
+        locked = HIT.objects.select_for_update().get(pk=assignment.hit_id)
+        campaign = Campaign.objects.get(pk=locked.campaign_id)
+        current = Assignment.objects.get(pk=assignment.pk)
+        if current.status not in (S.EXPIRED, S.RETURNED):
+            raise HitRefused(
+                "not_reopenable",
+                f"This assignment is {current.status}; it cannot be taken up again.",
+            )
+        campaign_check_open(campaign=campaign, now=now)
+        worker_check_eligible(campaign=campaign, worker=current.worker)
+        Assignment.objects.filter(hit=locked, status=S.ACCEPTED, deadline__lt=now).update(
+            status=S.EXPIRED
+        )
+        live = Assignment.objects.filter(hit=locked, status__in=live_statuses(campaign)).count()
+        if live >= campaign.assignments_per_hit + locked.extra_assignments:
+            raise HitRefused("full", "Every slot of this HIT is taken now; try another one.")
+        Assignment.objects.filter(pk=current.pk, status__in=(S.EXPIRED, S.RETURNED)).update(
+            status=S.ACCEPTED, accepted_at=now, deadline=now + campaign.assignment_duration
+        )
+        current.refresh_from_db()
+        return current

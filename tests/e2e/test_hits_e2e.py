@@ -214,3 +214,45 @@ def test_worker_compares_three_candidates_with_their_model_beside_them(page, wid
     page.wait_for_url("**/hits/")
     assignment = Assignment.objects.get(worker=worker)
     assert assignment.answer == {"ratings": {"d": 1, "sd": 3, "vd": 5}}
+
+
+def test_work_is_never_lost_when_the_time_runs_out(page):
+    """At 0 the page says the assignment expired; Submit then keeps the work on the page and
+    offers the HIT again; taking it up brings the ratings back and they can be submitted."""
+    from django.utils import timezone
+
+    requester = requester_create(username="rita", password=PASSWORD)
+    worker = UserFactory(username="tim")
+    models = [{"id": f"m{i}", "grid": [1 if j <= i else 0 for j in range(81)]} for i in range(3)]
+    _campaign(
+        requester,
+        kind="rate",
+        title="Rate quickly",
+        config={},
+        payloads=[{"class_name": "house", "models": models}],
+    )
+    login(page, "tim", PASSWORD)
+    _accept(page, "Rate quickly")
+    assignment = Assignment.objects.get(worker=worker)
+    Assignment.objects.filter(pk=assignment.pk).update(
+        deadline=timezone.now() + timedelta(seconds=3)
+    )
+    page.reload()
+    page.wait_for_selector("#hit-form .hitkind[data-ready='1']")
+    for i, value in enumerate((2, 4, 5)):
+        page.locator(f"label[for='rate-{i}-{value}']").click()
+    expect(page.locator("#hit-timeout")).to_be_visible(timeout=8000)
+    assert "expired" in page.inner_text("#hit-timeout")
+    assert page.locator("#hit-bar").is_visible()  # the bar with the time stays in view
+    page.click("#hit-submit")
+    expect(page.locator("#hit-expired")).to_contain_text("your work is kept")
+    expect(page.locator("label.star.lit")).to_have_count(2 + 4 + 5)  # the ratings still shown
+    page.click("#hit-reaccept")
+    page.wait_for_selector("#hit-form .hitkind[data-ready='1']")
+    expect(page.locator("ul.messages")).to_contain_text("your work is back")
+    expect(page.locator("label.star.lit")).to_have_count(11)
+    page.click("#hit-submit")
+    page.wait_for_url("**/hits/")
+    assignment.refresh_from_db()
+    assert assignment.status == "submitted"
+    assert assignment.answer == {"ratings": {"m0": 2, "m1": 4, "m2": 5}}

@@ -157,15 +157,73 @@ def test_return_and_refusals_have_clear_messages(web, worker):
     assert any("has ended" in m for m in messages_of(web.post(f"/hits/{ended.pk}/accept/")))
 
 
-def test_expired_assignment_page_says_so(web, worker):
+def test_expired_assignment_page_says_so_and_offers_to_take_it_up_again(web, worker):
     a = AssignmentFactory(worker=worker, accepted_at=timezone.now() - timedelta(hours=1))
     response = web.get(f"/hits/assignments/{a.pk}/")
-    assert response["Location"] == "/hits/"
-    assert any("Time is up" in m for m in messages_of(response))
+    assert response.status_code == 200
+    page = response.content.decode()
+    assert "Time is up: this assignment expired" in page
+    assert f'action="/hits/assignments/{a.pk}/reaccept/"' in page
     a.refresh_from_db()
     assert a.status == S.EXPIRED
-    late = web.post(f"/hits/assignments/{a.pk}/submit/", {"answer": '{"value": "yes"}'})
-    assert any("expired" in m for m in messages_of(late))
+
+
+def test_a_late_submit_keeps_the_work_on_the_page_and_records_nothing(web, worker):
+    a = AssignmentFactory(worker=worker, accepted_at=timezone.now() - timedelta(hours=1))
+    late = web.post(
+        f"/hits/assignments/{a.pk}/submit/", {"answer": '{"value": "yes", "comment": "mine"}'}
+    )
+    assert late.status_code == 409
+    page = late.content.decode()
+    assert "Time is up: this assignment expired before it was submitted" in page
+    assert "your work is kept on this page" in page
+    kept = "{&quot;value&quot;: &quot;yes&quot;, &quot;comment&quot;: &quot;mine&quot;}"
+    assert f'id="hit-answer" value="{kept}"' in page  # the kind's page shows it again
+    assert f'value="{kept}" id="hit-reaccept-answer"' in page  # and it goes along
+    a.refresh_from_db()
+    assert a.status == S.EXPIRED and a.answer is None
+
+
+def test_taking_an_expired_hit_up_again_brings_the_work_back(web, worker):
+    a = AssignmentFactory(worker=worker, accepted_at=timezone.now() - timedelta(hours=1))
+    web.get(f"/hits/assignments/{a.pk}/")  # expires it
+    answer = '{"value": "no", "comment": "kept"}'
+    response = web.post(f"/hits/assignments/{a.pk}/reaccept/", {"answer": answer})
+    assert response["Location"] == f"/hits/assignments/{a.pk}/"
+    a.refresh_from_db()
+    assert a.status == S.ACCEPTED and a.deadline > timezone.now() + timedelta(minutes=5)
+    page = web.get(f"/hits/assignments/{a.pk}/").content.decode()
+    assert "&quot;kept&quot;" in page  # the work, back in the form
+    assert web.post(f"/hits/assignments/{a.pk}/submit/", {"answer": answer}).status_code == 302
+    a.refresh_from_db()
+    assert a.status == S.SUBMITTED and a.answer == {"value": "no", "comment": "kept"}
+
+
+def test_no_free_slot_means_no_second_chance_but_the_work_stays_on_screen(web, worker):
+    hit = HITFactory(campaign=CampaignFactory(assignments_per_hit=1))
+    mine = AssignmentFactory(
+        hit=hit, worker=worker, status=S.EXPIRED, accepted_at=timezone.now() - timedelta(hours=1)
+    )
+    AssignmentFactory(hit=hit)  # someone else took the slot
+    response = web.post(f"/hits/assignments/{mine.pk}/reaccept/", {"answer": '{"value": "yes"}'})
+    assert response.status_code == 409
+    assert "Every slot of this HIT is taken" in " ".join(messages_of(response))
+    assert "&quot;yes&quot;" in response.content.decode()
+    mine.refresh_from_db()
+    assert mine.status == S.EXPIRED
+
+
+def test_nobody_takes_up_another_workers_assignment_or_a_submitted_one(web, worker):
+    theirs = AssignmentFactory(status=S.EXPIRED, accepted_at=timezone.now() - timedelta(hours=1))
+    assert web.post(f"/hits/assignments/{theirs.pk}/reaccept/").status_code == 404
+    done = AssignmentFactory(
+        worker=worker, status=S.SUBMITTED, answer={"value": "yes"}, submitted_at=timezone.now()
+    )
+    response = web.post(f"/hits/assignments/{done.pk}/reaccept/")
+    assert "cannot be taken up again" in " ".join(messages_of(response))
+    done.refresh_from_db()
+    assert done.status == S.SUBMITTED
+    assert Client().post(f"/hits/assignments/{done.pk}/reaccept/").status_code == 302  # login
 
 
 def test_blocked_worker_sees_nothing_of_that_requester_and_cannot_accept(web, worker):
