@@ -245,11 +245,42 @@ APP_SETTINGS: list[Setting] = [
     Setting(
         "LABELS_MAX_MATCHES_PER_PLAYER",
         int,
-        None,
-        "Matches one player may add to one label (empty: no cap).",
+        1,
+        "Matches one player may add to one label, whatever the number of sessions "
+        "(empty: no cap, as in seed 001).",
         env="LABELS_MAX_MATCHES_PER_PLAYER",
         minimum=1,
         nullable=True,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_PROBATION_HONEYPOTS",
+        int,
+        3,
+        "Honeypots a new player must have matched before their matches weigh anything.",
+        env="LABELS_PROBATION_HONEYPOTS",
+        minimum=0,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_PROBATION_RELIABILITY",
+        float,
+        0.7,
+        "Honeypot reliability, (right + 1) / (seen + 2), a player needs for their matches "
+        "to weigh anything.",
+        env="LABELS_PROBATION_RELIABILITY",
+        minimum=0.0,
+        maximum=1.0,
+        group="Labels",
+    ),
+    Setting(
+        "LABELS_SKILL_REFRESH_SECONDS",
+        float,
+        300.0,
+        "Beat period of the worker-skill refresh (Dawid-Skene over game matches and "
+        "honeypots, HIT gold).",
+        env="LABELS_SKILL_REFRESH_SECONDS",
+        minimum=10,
         group="Labels",
     ),
     Setting(

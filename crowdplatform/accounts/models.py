@@ -95,3 +95,60 @@ class RobotToken(models.Model):
     @property
     def is_active(self) -> bool:
         return self.revoked_at is None
+
+
+class WorkerSkill(models.Model):
+    """One person's skill, for every kind of answer they give (game matches, HITs).
+
+    Refreshed by the beat task ``tilegame.player_skills_refresh`` (Dawid–Skene over game
+    matches with honeypots clamped as known truths; honeypot counts) and
+    ``hits.worker_gold_refresh`` (gold HIT accuracy). ``reliability`` is the one number
+    the label acceptance path reads (seed 002 §II-C: a worker's probability of a right
+    answer): the Beta(1, 1) posterior mean of right known answers (honeypots and gold),
+    moved towards the Dawid–Skene accuracy when that rests on enough matches.
+    """
+
+    user = models.OneToOneField(
+        settings.AUTH_USER_MODEL, on_delete=models.CASCADE, primary_key=True, related_name="skill"
+    )
+    reliability = models.FloatField(default=0.5)
+    honeypots_seen = models.PositiveIntegerField(default=0)
+    honeypots_correct = models.PositiveIntegerField(default=0)
+    gold_seen = models.PositiveIntegerField(default=0)
+    gold_correct = models.PositiveIntegerField(default=0)
+    game_answers = models.PositiveIntegerField(
+        default=0, help_text="Game matches behind the Dawid–Skene estimate."
+    )
+    game_accuracy = models.FloatField(
+        null=True, blank=True, help_text="Dawid–Skene accuracy over game matches."
+    )
+    confusion = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="Per attribute group id: its attribute names and the confusion matrix.",
+    )
+    refreshed_at = models.DateTimeField(null=True, blank=True)
+
+    class Meta:
+        constraints = [
+            models.CheckConstraint(
+                condition=Q(reliability__gte=0, reliability__lte=1),
+                name="accounts_skill_reliability_range",
+            ),
+            models.CheckConstraint(
+                condition=Q(honeypots_correct__lte=models.F("honeypots_seen"))
+                & Q(gold_correct__lte=models.F("gold_seen")),
+                name="accounts_skill_correct_lte_seen",
+            ),
+        ]
+
+    def __str__(self) -> str:
+        return f"{self.user}: reliability {self.reliability:.2f}"
+
+    @property
+    def known_seen(self) -> int:
+        return self.honeypots_seen + self.gold_seen
+
+    @property
+    def known_correct(self) -> int:
+        return self.honeypots_correct + self.gold_correct

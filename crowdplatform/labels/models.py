@@ -24,7 +24,8 @@ Choices (documented here because the seed leaves them open)
   each label when it is created; a request may override them. ``accept_confidence`` is
   a ``Decimal`` so that acceptance at exactly the threshold is exact.
 * **Status**: ``request`` (open, served to games), ``accepted`` (a request that reached
-  its thresholds; from then on it is ground truth for games too), ``ground_truth``
+  its thresholds; once *confirmed* (``confirmed_at``) it is ground truth for games too),
+  ``ground_truth``
   (seeded by the platform or a verified client), ``withdrawn`` (kept, never served).
 """
 
@@ -76,6 +77,16 @@ class AttributeGroup(models.Model):
         decimal_places=4,
         default=DEFAULT_ACCEPT_CONFIDENCE,
         validators=[MinValueValidator(Decimal("0.0001")), MaxValueValidator(Decimal("1"))],
+    )
+    class Aggregation(models.TextChoices):
+        WEIGHTED = "weighted", "skill-weighted posterior, distinct players"
+        SHARE = "share", "share of matches (seed 001's plain rule)"
+
+    aggregation = models.CharField(
+        max_length=16,
+        choices=Aggregation.choices,
+        default=Aggregation.WEIGHTED,
+        help_text="How matches become a label (crowdplatform.quality.posterior.decide).",
     )
     created_at = models.DateTimeField(auto_now_add=True)
 
@@ -133,7 +144,8 @@ class Label(models.Model):
         GROUND_TRUTH = "ground_truth", "ground truth"
         WITHDRAWN = "withdrawn", "withdrawn"
 
-    #: Statuses whose labels games show as known tiles.
+    #: Statuses whose labels are known (an accepted one is shown by games only once
+    #: confirmed: :func:`crowdplatform.labels.selectors.labels_usable_as_known`).
     KNOWN = (Status.GROUND_TRUTH, Status.ACCEPTED)
 
     image = models.ForeignKey(Image, on_delete=models.PROTECT, related_name="labels")
@@ -174,9 +186,21 @@ class Label(models.Model):
         help_text="Empty for platform ground truth.",
     )
     callback_url = models.URLField(max_length=500, blank=True)
+    decision = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="How the label stands: the rule, the players counted, their weights and "
+        "the posterior (recomputed on every match; kept once accepted).",
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     updated_at = models.DateTimeField(auto_now=True)
     accepted_at = models.DateTimeField(null=True, blank=True)
+    confirmed_at = models.DateTimeField(
+        null=True,
+        blank=True,
+        help_text="An accepted crowd label is shown as a known tile or honeypot only once "
+        "confirmed (by a requester, or a second acceptance round).",
+    )
     withdrawn_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
@@ -259,6 +283,11 @@ class Match(models.Model):
     )
     dedupe_key = models.CharField(
         max_length=64, help_text="Unique within the session, e.g. the action index."
+    )
+    weight = models.FloatField(
+        default=1.0,
+        help_text="The player's reliability when the match was made; 0 while the player "
+        "was on probation (stored, weighs nothing).",
     )
     created_at = models.DateTimeField(auto_now_add=True)
 
