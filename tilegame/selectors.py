@@ -60,11 +60,15 @@ class MovesSnapshot:
     session: GameSession
     tiles: dict[int, SessionTile]
     labels: dict[int, LabelSnapshot]
+    #: The player's honeypots (seen, right) before this batch: probation of new players.
+    honeypots: tuple[int, int] = (0, 0)
 
 
 _MOVES_SQL = (
     "SELECT {session}, t.{index} AS tile_index, t.kind AS tile_kind, "
-    "t.label_id AS tile_label, t.attribute_id AS tile_attribute, {snapshot} "
+    "t.label_id AS tile_label, t.attribute_id AS tile_attribute, {snapshot}, "
+    "(SELECT CAST(ps.honeypot_seen AS TEXT) || ':' || CAST(ps.honeypot_correct AS TEXT) "
+    "FROM {stats} ps WHERE ps.player_id = s.player_id) AS stats_honeypots "
     "FROM {sessions} s "
     "LEFT JOIN {tiles} t ON t.session_id = s.id AND t.kind <> %s "
     "LEFT JOIN {labels} l ON l.id = t.label_id "
@@ -128,6 +132,7 @@ def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSn
         sessions=qn(GameSession._meta.db_table),
         tiles=qn(SessionTile._meta.db_table),
         labels=qn(Label._meta.db_table),
+        stats=qn(PlayerStats._meta.db_table),
         lock=lock_clause,
     )
     params = [*snap_params, SessionTile.Kind.KNOWN, session_id, player.pk]
@@ -141,6 +146,9 @@ def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSn
     session = _from_row(GameSession, connection, _converters(GameSession, connection), rows[0][:n])
     tiles: dict[int, SessionTile] = {}
     labels: dict[int, LabelSnapshot] = {}
+    seen, _, right = (dict(zip(names, rows[0], strict=True))["stats_honeypots"] or "0:0").partition(
+        ":"
+    )
     for values in rows:
         row = dict(zip(names[n:], values[n:], strict=True))
         if row["tile_index"] is None:  # a tile set of known tiles only
@@ -155,7 +163,9 @@ def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSn
         tiles[tile.index] = tile
         if tile.kind == SessionTile.Kind.UNKNOWN:
             labels[tile.label_id] = label_snapshot_from(row, tile.label_id)
-    return MovesSnapshot(session=session, tiles=tiles, labels=labels)
+    return MovesSnapshot(
+        session=session, tiles=tiles, labels=labels, honeypots=(int(seen), int(right))
+    )
 
 
 def session_tiles_public(

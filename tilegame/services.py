@@ -500,7 +500,11 @@ def _apply(
     start = session.actions_verified
     before_total = session.total
     claims, honeypots = _claims(snap, results, start, now)
-    predicted = matches_preview(claims, snap.labels) if claims else 0
+    predicted = (
+        matches_preview(claims, snap.labels, player_id=player.pk, honeypots=snap.honeypots)
+        if claims
+        else 0
+    )
     levels_cleared = sum(r["events"].count("level_cleared") for r in results)
     points = sum(r["points"] for r in results if r["kind"] == "clear")
     xp = points + conf.level_xp() * levels_cleared
@@ -546,6 +550,7 @@ def _apply(
             snapshots=snap.labels,
             keys_are_new=True,  # actions past the verified ones, under the session lock
             now=now,
+            honeypots=snap.honeypots,  # probation: a new player's matches weigh nothing
         )
         recorded = outcome.recorded
         if recorded != predicted:  # a label changed meanwhile (accepted, capped)

@@ -75,12 +75,24 @@ def ground_truth(group: AttributeGroup, attribute: str, owner=None) -> Label:
 _seeds = itertools.count(1000)
 
 
-def player(username: str | None = None):
-    """A player without a usable password (hashing one costs ~0.3 s per user)."""
+#: The stored skill of a factory player: past probation (5 of 5 honeypots), reliability 0.9.
+TRUSTED = {"honeypots_seen": 5, "honeypots_correct": 5, "reliability": 0.9}
+
+
+def player(username: str | None = None, *, trusted: bool = True, **skill):
+    """A player without a usable password (hashing one costs ~0.3 s per user).
+
+    ``trusted`` (default): with a stored skill past probation (:data:`TRUSTED`, updated
+    with ``skill``), so their matches count; ``trusted=False``: a new account.
+    """
     from django.contrib.auth import get_user_model
+
+    from crowdplatform.accounts.models import WorkerSkill
 
     name = username or f"player{next(_seeds)}"
     user, _ = get_user_model().objects.get_or_create(username=name)
+    if trusted:
+        WorkerSkill.objects.update_or_create(user=user, defaults={**TRUSTED, **skill})
     return user
 
 

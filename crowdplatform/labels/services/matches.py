@@ -8,20 +8,31 @@
 2. stores the :class:`~tilegame.models.Match` unless the same ``(game_session,
    dedupe_key)`` exists (then nothing changes: resubmission is idempotent);
 3. bumps the attribute's :class:`~tilegame.models.LabelAttributeCount` with ``F()``;
-4. recomputes the label: ``attribute`` = the most common match, ``confidence`` = its
-   share, ``matches`` = the total (:func:`crowdplatform.quality.majority.majority`;
-   ties go to the lexicographically smallest attribute name);
-5. accepts the label when ``matches >= min_matches`` and ``confidence >=
-   accept_confidence``, both inclusive and compared exactly
-   (:func:`crowdplatform.quality.majority.acceptance`; a tie for first place is never
-   accepted), sets ``accepted_at`` and creates the one ``label.accepted`` webhook
+4. recomputes the label from its matches with
+   :func:`crowdplatform.quality.posterior.decide` (:func:`label_decide`): under the
+   group's default ``aggregation = "weighted"`` each player's matches weigh by their
+   skill (:class:`~crowdplatform.accounts.models.WorkerSkill` reliability, else the
+   weight stored on the match), and acceptance needs ``min_matches`` **distinct
+   players** and a posterior ``>= accept_confidence``; under ``"share"`` (seed 001's
+   plain rule, kept to reproduce its experiment) the most common attribute is accepted
+   once its share of the matches reaches ``accept_confidence`` with ``min_matches``
+   matches (:func:`crowdplatform.quality.majority.acceptance`). A tie for first place is
+   never accepted. ``attribute`` and ``confidence`` are the decision's winner and its
+   posterior (share), ``matches`` the number of matches stored, and ``decision`` (JSON)
+   the rule, the players counted, their weights and the posterior;
+5. on acceptance sets ``accepted_at`` and creates the one ``label.accepted`` webhook
    delivery, sent by Celery after the commit.
+
+Trust (issue 10). ``LABELS_MAX_MATCHES_PER_PLAYER`` (default 1) caps the matches one
+player may add to one label, whatever the number of sessions (``capped``). A player is
+on **probation** until they have matched ``LABELS_PROBATION_HONEYPOTS`` (3) honeypots
+with a reliability ``(right + 1) / (seen + 2) >= LABELS_PROBATION_RELIABILITY`` (0.7):
+their matches are stored with weight 0 and never counted by the weighted rule (the
+decision lists them as ``not_counted``), even after the player qualifies.
 
 Matches are counted only while the label is an open request: for an accepted,
 withdrawn or ground-truth label nothing is stored (reason ``closed``). A match to an
 attribute outside the request's hints is not counted either (``not_permitted``).
-``LABELS_MAX_MATCHES_PER_PLAYER`` (default: no limit, as in the paper) caps how many
-matches of one label one player may contribute (``capped``).
 
 Callers that record several matches in one transaction should call it in ascending
 label id order, so that two transactions never wait on each other's locks (deadlock).
@@ -29,10 +40,11 @@ label id order, so that two transactions never wait on each other's locks (deadl
 :func:`matches_record` records a whole batch (a verified submission of the game) with
 the same rules and the same end state as one :func:`match_record` call per match, in
 few statements: the labels' state is read once without a lock (a
-:class:`LabelSnapshot`: counts, hints, thresholds; :func:`label_snapshots`, or inside
-the caller's own query through :func:`label_snapshot_sql`); each label that gets new
+:class:`LabelSnapshot`: counts, hints, thresholds, the matches with their players'
+skill, the recording player's trust; :func:`label_snapshots`, or inside the caller's
+own query through :func:`label_snapshot_sql`); each label that gets new
 matches then has one ``UPDATE``, in ascending id order, which takes its row lock, adds
-the matches and sets the majority and acceptance computed from the snapshot, but only
+the matches and sets the decision and acceptance computed from the snapshot, but only
 if the label still has the snapshot's number of matches (every writer of a label's
 counts changes that number under the same lock). If the label was counted on in
 between, it is read again under the lock and recomputed (two more statements); if it
@@ -43,6 +55,7 @@ per-attribute counts. Label rows are always locked before count rows, as here.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -55,9 +68,17 @@ from django.db import IntegrityError, connections, router, transaction
 from django.db.models import F
 from django.utils import timezone
 
+from crowdplatform.accounts.models import WorkerSkill
 from crowdplatform.labels.events import delivery_for_acceptance
-from crowdplatform.labels.models import Attribute, Label, LabelAttributeCount, Match
-from crowdplatform.quality.majority import acceptance, majority
+from crowdplatform.labels.models import (
+    Attribute,
+    AttributeGroup,
+    Label,
+    LabelAttributeCount,
+    Match,
+)
+from crowdplatform.quality.majority import majority
+from crowdplatform.quality.posterior import LabelDecision, PlayerSkill, decide
 
 RECORDED = "recorded"
 DUPLICATE = "duplicate"
@@ -96,6 +117,186 @@ def _cap() -> int | None:
     return int(value) if value else None
 
 
+# --- trust and the decision ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlayerTrust:
+    """What the acceptance path knows of the player who records matches.
+
+    Attributes
+    ----------
+    honeypots_seen, honeypots_correct : int
+        Honeypots the player matched, and matched right (the game's live counts, else
+        the stored :class:`~crowdplatform.accounts.models.WorkerSkill`'s).
+    reliability : float, optional
+        The stored skill (``WorkerSkill.reliability``); None before the first refresh.
+    """
+
+    honeypots_seen: int = 0
+    honeypots_correct: int = 0
+    reliability: float | None = None
+
+    @property
+    def honeypot_reliability(self) -> float:
+        return (self.honeypots_correct + 1) / (self.honeypots_seen + 2)
+
+    @property
+    def qualified(self) -> bool:
+        """Past probation: enough honeypots, reliable enough on them."""
+        need = int(settings.LABELS_PROBATION_HONEYPOTS)
+        if need <= 0:
+            return True
+        return self.honeypots_seen >= need and self.honeypot_reliability >= float(
+            settings.LABELS_PROBATION_RELIABILITY
+        )
+
+    @property
+    def match_weight(self) -> float:
+        """The weight stored on a new match: 0 on probation, else the reliability."""
+        if not self.qualified:
+            return 0.0
+        return self.reliability if self.reliability is not None else self.honeypot_reliability
+
+
+def _trust_parse(text: str | None) -> PlayerTrust:
+    """``reliability:seen:correct`` as :func:`label_snapshot_sql` reads it (or nothing)."""
+    if not text:
+        return PlayerTrust()
+    rel, seen, correct = text.split(":")
+    return PlayerTrust(int(seen), int(correct), float(rel))
+
+
+def player_trust(player_id: int, *, honeypots: tuple[int, int] | None = None) -> PlayerTrust:
+    """The player's trust from their stored skill (one query); ``honeypots`` (seen,
+    right) overrides the stored honeypot counts with the game's live ones."""
+    skill = WorkerSkill.objects.filter(user_id=player_id).first()
+    trust = (
+        PlayerTrust(skill.honeypots_seen, skill.honeypots_correct, skill.reliability)
+        if skill is not None
+        else PlayerTrust()
+    )
+    return _with_honeypots(trust, honeypots)
+
+
+def _with_honeypots(trust: PlayerTrust, honeypots: tuple[int, int] | None) -> PlayerTrust:
+    if honeypots is None:
+        return trust
+    seen, correct = honeypots
+    if seen < trust.honeypots_seen:  # the stored record counts more: keep the larger
+        return trust
+    return PlayerTrust(int(seen), int(correct), trust.reliability)
+
+
+@dataclass(frozen=True)
+class Vote:
+    """One stored (or about to be stored) match as the decision sees it.
+
+    ``weight`` is the match's stored weight (0: made on probation); ``skill`` the
+    player's current stored reliability, which replaces it when known.
+    """
+
+    player_id: int
+    attribute_id: int
+    weight: float
+    skill: float | None = None
+
+
+def label_decide(
+    *,
+    aggregation: str,
+    names: Mapping[int, str],
+    hints: Iterable[int],
+    min_matches: int,
+    accept_confidence: Decimal,
+    votes: Sequence[Vote],
+) -> tuple[LabelDecision, dict[str, Any]]:
+    """The label's decision from its matches, and the JSON stored as ``Label.decision``.
+
+    ``"weighted"``: matches of weight 0 (probation) are left out; each other player
+    counts with their stored skill, else the match's weight, in a one-coin model
+    (:func:`crowdplatform.quality.posterior.decide`, rule ``posterior``); at most
+    ``LABELS_MAX_MATCHES_PER_PLAYER`` matches of a player count. ``"share"``: every
+    stored match counts (seed 001).
+    """
+    hint_ids = set(hints)
+    class_ids = sorted(hint_ids) if hint_ids else sorted(names)
+    classes = sorted(names[a] for a in class_ids)
+    not_counted: list[dict[str, Any]] = []
+    skills: dict[int, PlayerSkill] = {}
+    if aggregation == AttributeGroup.Aggregation.SHARE:
+        decision = decide(
+            [(v.player_id, names[v.attribute_id]) for v in votes],
+            classes,
+            aggregation="share",
+            min_matches=min_matches,
+            accept_confidence=accept_confidence,
+            per_player=None,
+        )
+    else:
+        counted: list[tuple[int, str]] = []
+        for v in votes:
+            if v.weight <= 0:
+                not_counted.append(
+                    {"player": v.player_id, "attribute": names[v.attribute_id], "why": "probation"}
+                )
+                continue
+            counted.append((v.player_id, names[v.attribute_id]))
+            rel = v.skill if v.skill is not None else v.weight
+            skills.setdefault(v.player_id, PlayerSkill(reliability=min(max(rel, 0.0), 1.0)))
+        decision = decide(
+            counted,
+            classes,
+            skills,
+            aggregation="weighted",
+            min_matches=min_matches,
+            accept_confidence=accept_confidence,
+            per_player=_cap(),
+        )
+    evidence = [
+        {
+            "player": e.player,
+            "attribute": e.label,
+            "weight": round(e.weight, 6) if math.isfinite(e.weight) else None,
+            "reliability": (
+                round(skills[e.player].reliability or 0.0, 6)
+                if aggregation != AttributeGroup.Aggregation.SHARE
+                else None
+            ),
+            "matches": e.matches,
+        }
+        for e in decision.evidence
+    ]
+    data = {
+        "rule": decision.rule,
+        "acceptance": decision.acceptance,
+        "accepted": decision.accepted,
+        "reason": decision.reason,
+        "attribute": decision.label,
+        "confidence": round(decision.confidence, 6),
+        "players": decision.players,
+        "matches": decision.matches,
+        "min_matches": min_matches,
+        "accept_confidence": str(accept_confidence),
+        "posterior": {str(k): round(float(p), 6) for k, p in decision.posterior.items()},
+        "evidence": evidence,
+        "not_counted": not_counted,
+    }
+    return decision, data
+
+
+def _winner_fields(
+    decision: LabelDecision, names: Mapping[int, str], counts: Mapping[int, int]
+) -> tuple[int | None, float]:
+    """``attribute_id`` and ``confidence`` a label shows for a decision: its winner and
+    posterior; without counted matches, the raw majority (confidence 0)."""
+    ids = {name: a for a, name in names.items()}
+    if decision.label is not None:
+        return ids[str(decision.label)], float(decision.confidence)
+    result = majority({names[a]: n for a, n in counts.items() if n})
+    return (ids[result.winner] if result.winner is not None else None), 0.0
+
+
 class SessionLike(Protocol):
     pk: int
     attribute_group_id: int
@@ -110,6 +311,7 @@ def match_record(
     player,
     game_session: SessionLike,
     dedupe_key: str,
+    honeypots: tuple[int, int] | None = None,
 ) -> MatchOutcome:
     """Record that ``player``, in ``game_session``, matched ``label`` with ``attribute``.
 
@@ -126,6 +328,9 @@ def match_record(
     dedupe_key : str
         Unique within the session (e.g. the index of the chain action in the proof);
         at most 64 characters.
+    honeypots : (int, int), optional
+        The player's live honeypot counts (seen, right), for probation; else the
+        stored skill's.
 
     Raises
     ------
@@ -138,7 +343,7 @@ def match_record(
     # matches) take FOR KEY SHARE, which this lock does not block (no deadlock with them).
     locked = (
         Label.objects.select_for_update(of=("self",), no_key=True)
-        .select_related("owner")
+        .select_related("owner", "group")
         .get(pk=label_id)
     )
     key = str(dedupe_key)
@@ -162,6 +367,7 @@ def match_record(
     cap = _cap()
     if cap is not None and Match.objects.filter(label=locked, player=player).count() >= cap:
         return MatchOutcome(False, CAPPED, locked)
+    trust = player_trust(player.pk, honeypots=honeypots)
 
     try:
         with transaction.atomic():
@@ -171,6 +377,7 @@ def match_record(
                 player=player,
                 session_ref=game_session.pk,
                 dedupe_key=key,
+                weight=trust.match_weight,
             )
     except IntegrityError:  # the same key for another label, recorded concurrently
         existing = Match.objects.get(session_ref=game_session.pk, dedupe_key=key)
@@ -181,26 +388,41 @@ def match_record(
     )
     if not bumped:
         LabelAttributeCount.objects.create(label=locked, attribute=attribute, count=1)
-    rows = LabelAttributeCount.objects.filter(label=locked).values_list("attribute__name", "count")
-    counts: dict[str, int] = dict(rows)
-    result = majority(counts)
-    locked.matches = result.total
-    locked.confidence = result.confidence
-    locked.attribute = (
-        Attribute.objects.get(group_id=locked.group_id, name=result.winner)
-        if result.winner is not None
-        else None
+    counts: dict[int, int] = dict(
+        LabelAttributeCount.objects.filter(label=locked).values_list("attribute_id", "count")
     )
-    fields = ["matches", "confidence", "attribute", "updated_at"]
-    accepted = acceptance(counts, locked.min_matches, locked.accept_confidence)
-    if accepted:
+    names = dict(Attribute.objects.filter(group_id=locked.group_id).values_list("pk", "name"))
+    skill = dict(
+        WorkerSkill.objects.filter(user__tile_matches__label=locked).values_list(
+            "user_id", "reliability"
+        )
+    )
+    votes = [
+        Vote(p, a, w, skill.get(p))
+        for p, a, w in Match.objects.filter(label=locked)
+        .order_by("id")
+        .values_list("player_id", "attribute_id", "weight")
+    ]
+    decision, data = label_decide(
+        aggregation=locked.group.aggregation,
+        names=names,
+        hints=hint_ids,
+        min_matches=locked.min_matches,
+        accept_confidence=locked.accept_confidence,
+        votes=votes,
+    )
+    locked.matches = sum(counts.values())
+    locked.attribute_id, locked.confidence = _winner_fields(decision, names, counts)
+    locked.decision = data
+    fields = ["matches", "confidence", "attribute", "decision", "updated_at"]
+    if decision.accepted:
         locked.status = Label.Status.ACCEPTED
         locked.accepted_at = timezone.now()
         fields += ["status", "accepted_at"]
     locked.save(update_fields=fields)
-    if accepted:
+    if decision.accepted:
         delivery_for_acceptance(label=locked)
-    return MatchOutcome(True, RECORDED, locked, match, accepted)
+    return MatchOutcome(True, RECORDED, locked, match, decision.accepted)
 
 
 # --- batches -----------------------------------------------------------------------------
@@ -231,6 +453,12 @@ class LabelSnapshot:
         The permitted attribute ids; empty means any attribute of the group.
     player_matches : int
         The player's matches of this label (read only when a per-player cap is set).
+    aggregation : str
+        The group's rule (``weighted`` or ``share``).
+    votes : list of Vote
+        The label's matches in the order they were made, with their players' skill.
+    trust : PlayerTrust or None
+        The recording player's stored trust (read when a player is given).
     """
 
     pk: int
@@ -243,6 +471,9 @@ class LabelSnapshot:
     names: dict[int, str] = field(default_factory=dict)
     hints: frozenset[int] = frozenset()
     player_matches: int = 0
+    aggregation: str = AttributeGroup.Aggregation.WEIGHTED
+    votes: list[Vote] = field(default_factory=list)
+    trust: PlayerTrust | None = None
 
 
 @dataclass(frozen=True)
@@ -290,8 +521,21 @@ _SNAPSHOT_SQL = {
         "(SELECT {join}(CAST(h.attribute_id AS TEXT), ',')"
         " FROM {hints} h WHERE h.label_id = {label})"
     ),
+    "snap_aggregation": "(SELECT g.aggregation FROM {groups} g WHERE g.id = {l}.group_id)",
+    # match id : player : attribute : stored weight : the player's skill (may be empty)
+    "snap_votes": (
+        "(SELECT {join}(CAST(m.id AS TEXT) || ':' || CAST(m.player_id AS TEXT) || ':'"
+        " || CAST(m.attribute_id AS TEXT) || ':' || CAST(m.weight AS TEXT) || ':'"
+        " || COALESCE(CAST(w.reliability AS TEXT), ''), ',')"
+        " FROM {matches} m LEFT JOIN {skills} w ON w.user_id = m.player_id"
+        " WHERE m.label_id = {label})"
+    ),
 }
 _PLAYER_SQL = "(SELECT COUNT(*) FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
+_TRUST_SQL = (
+    "(SELECT CAST(w.reliability AS TEXT) || ':' || CAST(w.honeypots_seen AS TEXT) || ':'"
+    " || CAST(w.honeypots_correct AS TEXT) FROM {skills} w WHERE w.user_id = %s)"
+)
 
 
 def label_snapshot_sql(
@@ -324,6 +568,8 @@ def label_snapshot_sql(
         "attributes": qn(Attribute._meta.db_table),
         "hints": qn(Label.hints.through._meta.db_table),
         "matches": qn(Match._meta.db_table),
+        "groups": qn(AttributeGroup._meta.db_table),
+        "skills": qn(WorkerSkill._meta.db_table),
         "count": qn("count"),
         "join": "GROUP_CONCAT" if connection.vendor == "sqlite" else "STRING_AGG",
     }
@@ -331,6 +577,9 @@ def label_snapshot_sql(
     params: list[Any] = []
     if _cap() is not None and player_id is not None:
         columns.append(f"{_PLAYER_SQL.format(**names)} AS snap_player")
+        params.append(player_id)
+    if player_id is not None:
+        columns.append(f"{_TRUST_SQL.format(**names)} AS snap_trust")
         params.append(player_id)
     return ", ".join(columns), params
 
@@ -354,7 +603,21 @@ def label_snapshot_from(row: Mapping[str, Any], pk: int) -> LabelSnapshot:
         names={int(a): name for a, name in _split(row["snap_names"])},
         hints=frozenset(int(h) for h in (row["snap_hints"] or "").split(",") if h),
         player_matches=int(row.get("snap_player") or 0),
+        aggregation=row["snap_aggregation"] or AttributeGroup.Aggregation.WEIGHTED,
+        votes=_votes_parse(row["snap_votes"]),
+        trust=_trust_parse(row["snap_trust"]) if "snap_trust" in row else None,
     )
+
+
+def _votes_parse(text: str | None) -> list[Vote]:
+    rows = []
+    for item in (text or "").split(","):
+        if item:
+            mid, player, attribute, weight, skill = item.split(":")
+            vote = Vote(int(player), int(attribute), float(weight), float(skill) if skill else None)
+            rows.append((int(mid), vote))
+    rows.sort(key=lambda r: r[0])  # the order the matches were made
+    return [v for _, v in rows]
 
 
 def label_snapshots(label_ids: Iterable[int], *, player_id: int | None = None) -> dict:
@@ -381,23 +644,33 @@ class _Plan:
     accepted: bool = False
     winner: int | None = None
     confidence: float = 0.0
+    decision: dict[str, Any] = field(default_factory=dict)
+    weight: float = 0.0
 
     @property
     def recorded(self) -> int:
         return self.reasons.count(RECORDED)
 
 
-def _plan(snap: LabelSnapshot, claims: Sequence[MatchClaim], cap: int | None) -> _Plan:
+def _plan(
+    snap: LabelSnapshot,
+    claims: Sequence[MatchClaim],
+    cap: int | None,
+    player_id: int,
+    trust: PlayerTrust,
+) -> _Plan:
     """Decide each claim in order, as :func:`match_record` would one after the other."""
     for claim in claims:
         if claim.attribute_id not in snap.names:
             raise ValidationError({"attribute": ["The attribute is not of the label's group."]})
     counts = dict(snap.counts)
-    plan = _Plan(reasons=[], counts=counts)
+    plan = _Plan(reasons=[], counts=counts, weight=trust.match_weight)
     if snap.status != Label.Status.REQUEST:
         plan.reasons = [CLOSED] * len(claims)
         return plan
     mine = snap.player_matches
+    votes = list(snap.votes)
+    decision = None
     for claim in claims:
         if plan.accepted:
             plan.reasons.append(CLOSED)
@@ -409,14 +682,18 @@ def _plan(snap: LabelSnapshot, claims: Sequence[MatchClaim], cap: int | None) ->
             plan.reasons.append(RECORDED)
             counts[claim.attribute_id] = counts.get(claim.attribute_id, 0) + 1
             mine += 1
-            by_name = {snap.names[a]: n for a, n in counts.items() if n}
-            plan.accepted = acceptance(by_name, snap.min_matches, snap.accept_confidence)
-    if plan.recorded:
-        by_name = {snap.names[a]: n for a, n in counts.items() if n}
-        result = majority(by_name)
-        ids = {name: a for a, name in snap.names.items()}
-        plan.winner = ids[result.winner] if result.winner is not None else None
-        plan.confidence = result.confidence
+            votes.append(Vote(player_id, claim.attribute_id, plan.weight, trust.reliability))
+            decision, plan.decision = label_decide(
+                aggregation=snap.aggregation,
+                names=snap.names,
+                hints=snap.hints,
+                min_matches=snap.min_matches,
+                accept_confidence=snap.accept_confidence,
+                votes=votes,
+            )
+            plan.accepted = decision.accepted
+    if decision is not None:
+        plan.winner, plan.confidence = _winner_fields(decision, snap.names, counts)
     return plan
 
 
@@ -425,6 +702,7 @@ def _label_fields(plan: _Plan, now: datetime) -> dict[str, Any]:
         "matches": sum(plan.counts.values()),
         "confidence": plan.confidence,
         "attribute_id": plan.winner,
+        "decision": plan.decision,
         "updated_at": now,
     }
     if plan.accepted:
@@ -441,6 +719,7 @@ def _label_write(
     claims: Sequence[MatchClaim],
     cap: int | None,
     player_id: int,
+    trust: PlayerTrust,
     now: datetime,
 ) -> tuple[LabelSnapshot, _Plan]:
     """Write a label's new matches; return the snapshot and plan that were applied.
@@ -456,7 +735,8 @@ def _label_write(
     at = meta.get_field("updated_at").get_db_prep_save(now, connection)
     sets = ["matches = matches + %s"]
     params: list[Any] = [plan.recorded]
-    fresh = {"confidence": plan.confidence, "attribute_id": plan.winner}
+    decision = meta.get_field("decision").get_db_prep_save(plan.decision, connection)
+    fresh = {"confidence": plan.confidence, "attribute_id": plan.winner, "decision": decision}
     if plan.accepted:
         fresh.update(status=Label.Status.ACCEPTED, accepted_at=at)
     for column, value in fresh.items():  # only if nothing was counted since the snapshot
@@ -478,7 +758,7 @@ def _label_write(
     # (its counts do not hold this batch yet; its matches do)
     snap = label_snapshots([snap.pk], player_id=player_id)[snap.pk]
     snap.matches = sum(snap.counts.values())
-    plan = _plan(snap, claims, cap)
+    plan = _plan(snap, claims, cap, player_id, trust)
     Label.objects.filter(pk=snap.pk).update(**_label_fields(plan, now))
     return snap, plan
 
@@ -487,12 +767,13 @@ def _matches_insert(matches: Sequence[Match], now: datetime) -> None:
     """Insert the new matches in one statement (a reused key raises IntegrityError)."""
     connection = connections[router.db_for_write(Match)]
     meta = Match._meta
-    names = ["label", "attribute", "player", "session_ref", "dedupe_key", "created_at"]
+    names = ["label", "attribute", "player", "session_ref", "dedupe_key", "weight", "created_at"]
     fields = [meta.get_field(n) for n in names]
     at = meta.get_field("created_at").get_db_prep_save(now, connection)
     params: list[Any] = []
     for m in matches:
-        params += [m.label_id, m.attribute_id, m.player_id, m.session_ref, m.dedupe_key, at]
+        params += [m.label_id, m.attribute_id, m.player_id, m.session_ref, m.dedupe_key]
+        params += [m.weight, at]
     qn = connection.ops.quote_name
     row = "(" + ", ".join(["%s"] * len(fields)) + ")"
     query = "INSERT INTO {} ({}) VALUES {}".format(  # noqa: S608 (quoted names; parameters)
@@ -522,19 +803,38 @@ def _counts_add(bumps: Mapping[tuple[int, int], int]) -> None:
         cursor.execute(sql, params)
 
 
-def matches_preview(claims: Sequence[MatchClaim], snapshots: Mapping[int, LabelSnapshot]) -> int:
+def _snapshot_trust(
+    snapshots: Mapping[int, LabelSnapshot], player_id: int, honeypots: tuple[int, int] | None
+) -> PlayerTrust:
+    """The recording player's trust: from the snapshots (read with the player), else
+    one query."""
+    for snap in snapshots.values():
+        if snap.trust is not None:
+            return _with_honeypots(snap.trust, honeypots)
+    return player_trust(player_id, honeypots=honeypots)
+
+
+def matches_preview(
+    claims: Sequence[MatchClaim],
+    snapshots: Mapping[int, LabelSnapshot],
+    *,
+    player_id: int,
+    honeypots: tuple[int, int] | None = None,
+) -> int:
     """How many of ``claims`` :func:`matches_record` will record if the snapshots are
-    current and the keys new (no query; a caller that must write the number before the
-    labels are locked corrects it afterwards in the rare case they were not)."""
+    current and the keys new (no query when the snapshots were read with the player; a
+    caller that must write the number before the labels are locked corrects it
+    afterwards in the rare case they were not)."""
     cap = _cap()
     by_label: dict[int, list[MatchClaim]] = {}
     for claim in claims:
         by_label.setdefault(int(claim.label_id), []).append(claim)
+    trust = _snapshot_trust(snapshots, player_id, honeypots)
     total = 0
     for label_id, mine in by_label.items():
         snap = snapshots.get(label_id)
         if snap is not None:
-            total += _plan(snap, mine, cap).recorded
+            total += _plan(snap, mine, cap, player_id, trust).recorded
     return total
 
 
@@ -546,6 +846,7 @@ def matches_record(
     snapshots: Mapping[int, LabelSnapshot] | None = None,
     keys_are_new: bool = False,
     now: datetime | None = None,
+    honeypots: tuple[int, int] | None = None,
 ) -> MatchesOutcome:
     """Record a batch of matches with :func:`match_record`'s semantics, in few statements.
 
@@ -569,6 +870,9 @@ def matches_record(
         Otherwise one query looks the keys up first; a resubmitted key is a
         ``duplicate`` and changes nothing.
     now : datetime, optional
+    honeypots : (int, int), optional
+        The player's live honeypot counts (seen, right), for probation (the game's);
+        else the stored skill's.
 
     Returns
     -------
@@ -618,6 +922,7 @@ def matches_record(
     missing = [pk for pk in by_label if pk not in snaps]
     if missing:
         snaps.update(label_snapshots(missing, player_id=player.pk))
+    trust = _snapshot_trust(snaps, player.pk, honeypots)
     plans: dict[int, _Plan] = {}
     for label_id, indices in by_label.items():  # every check before the first write
         snap = snaps.get(label_id)
@@ -625,7 +930,7 @@ def matches_record(
             raise Label.DoesNotExist(f"No label {label_id}.")
         if snap.group_id != game_session.attribute_group_id:
             raise ValidationError({"game_session": ["The session plays another attribute group."]})
-        plans[label_id] = _plan(snap, [claims[i] for i in indices], cap)
+        plans[label_id] = _plan(snap, [claims[i] for i in indices], cap, player.pk, trust)
     reasons = [DUPLICATE] * len(claims)
     new: list[Match] = []
     bumps: dict[tuple[int, int], int] = {}
@@ -634,7 +939,7 @@ def matches_record(
             snap, plan = snaps[label_id], plans[label_id]
             mine = [claims[i] for i in by_label[label_id]]
             if plan.recorded:
-                snap, plan = _label_write(snap, plan, mine, cap, player.pk, now)
+                snap, plan = _label_write(snap, plan, mine, cap, player.pk, trust, now)
             for i, reason in zip(by_label[label_id], plan.reasons, strict=True):
                 reasons[i] = reason
                 if reason == RECORDED:
@@ -646,6 +951,7 @@ def matches_record(
                             player_id=player.pk,
                             session_ref=game_session.pk,
                             dedupe_key=claim.dedupe_key,
+                            weight=plan.weight,
                             created_at=now,
                         )
                     )
