@@ -81,6 +81,7 @@ from crowdplatform.core.errors import Conflict, InvalidInput, NotFound, RateLimi
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label
 from crowdplatform.labels.selectors import (
     ground_truth_for_game,
+    labels_usable_as_known,
     open_requests_for_game,
     playable_attributes,
 )
@@ -188,7 +189,8 @@ def _draw_tiles(group: AttributeGroup, rng: Random) -> list[_Tile]:
         tiles.append(_Tile("unknown", label, None))
         used.add(label.pk)
     pool = list(
-        Label.objects.filter(group=group, status__in=Label.KNOWN, attribute__in=chosen)
+        labels_usable_as_known(group)
+        .filter(attribute__in=chosen)
         .exclude(pk__in=used)
         .values_list("pk", flat=True)
     )

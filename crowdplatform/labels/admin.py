@@ -11,7 +11,7 @@ from django import forms
 from django.contrib import admin, messages
 from django.core.exceptions import ValidationError
 from django.db.models import Count, Q
-from django.utils.html import format_html
+from django.utils.html import format_html, format_html_join
 
 from crowdplatform.core.tenancy import TenantAdminMixin, TenantInlineMixin
 from crowdplatform.labels import services
@@ -57,10 +57,19 @@ class AttributeGroupAdmin(TenantAdminMixin, admin.ModelAdmin):
         "open_requests",
         "min_matches",
         "accept_confidence",
+        "aggregation",
     )
     list_filter = (GroupOwnerFilter,)
     search_fields = ("name", "owner__name")
-    fields = ("name", "description", "owner", "min_matches", "accept_confidence", "created_at")
+    fields = (
+        "name",
+        "description",
+        "owner",
+        "min_matches",
+        "accept_confidence",
+        "aggregation",
+        "created_at",
+    )
     readonly_fields = ("created_at",)
     inlines = [AttributeInline]
 
@@ -110,7 +119,7 @@ class LabelAttributeCountInline(TenantInlineMixin, admin.TabularInline):
 class MatchInline(TenantInlineMixin, admin.TabularInline):
     model = Match
     extra = 0
-    fields = ("created_at", "attribute", "player", "session_ref", "dedupe_key")
+    fields = ("created_at", "attribute", "player", "weight", "session_ref", "dedupe_key")
     readonly_fields = fields
     ordering = ("-created_at", "-id")
     can_delete = False
@@ -167,7 +176,7 @@ class LabelAdmin(TenantAdminMixin, admin.ModelAdmin):
     search_fields = ("=id", "owner__name", "attribute__name")
     list_select_related = ("group", "attribute", "owner", "image")
     raw_id_fields = ("image",)
-    actions = ["withdraw"]
+    actions = ["withdraw", "confirm"]
     readonly_fields = (
         "picture_large",
         "group",
@@ -175,6 +184,7 @@ class LabelAdmin(TenantAdminMixin, admin.ModelAdmin):
         "status",
         "attribute",
         "confidence_bar",
+        "decision_display",
         "matches",
         "min_matches",
         "accept_confidence",
@@ -184,6 +194,7 @@ class LabelAdmin(TenantAdminMixin, admin.ModelAdmin):
         "callback_url",
         "created_at",
         "accepted_at",
+        "confirmed_at",
         "withdrawn_at",
     )
 
@@ -240,6 +251,36 @@ class LabelAdmin(TenantAdminMixin, admin.ModelAdmin):
             f"{100 * share:.0f} %",
         )
 
+    @admin.display(description="decision")
+    def decision_display(self, obj: Label) -> str:
+        """The rule that decided the label and its evidence (players, weights, posterior)."""
+        data = obj.decision or {}
+        if not data:
+            return "—"
+        rows = format_html_join(
+            "",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            (
+                (e.get("player"), e.get("attribute"), e.get("weight"), e.get("reliability"))
+                for e in data.get("evidence", [])
+            ),
+        )
+        posterior = ", ".join(f"{k}: {v:.4f}" for k, v in data.get("posterior", {}).items())
+        return format_html(
+            "<p>rule <b>{}</b>, acceptance <b>{}</b>: {} ({} players, {} matches counted, "
+            "{} not counted: probation)</p><p>posterior {}</p>"
+            "<table><tr><th>player</th><th>attribute</th><th>weight</th>"
+            "<th>reliability</th></tr>{}</table>",
+            data.get("rule"),
+            data.get("acceptance"),
+            data.get("reason"),
+            data.get("players"),
+            data.get("matches"),
+            len(data.get("not_counted", [])),
+            posterior,
+            rows,
+        )
+
     @admin.display(description="matches / min", ordering="matches")
     def progress(self, obj: Label) -> str:
         if obj.status == Label.Status.GROUND_TRUTH:
@@ -268,6 +309,17 @@ class LabelAdmin(TenantAdminMixin, admin.ModelAdmin):
             services.label_withdraw(label=label)
             done += 1
         self.message_user(request, f"{done} request(s) withdrawn.", messages.SUCCESS)
+
+    @admin.action(
+        description="Confirm the selected accepted labels (games may then show them as known)",
+        permissions=["change"],
+    )
+    def confirm(self, request, queryset) -> None:
+        done = 0
+        for label in queryset.filter(status=Label.Status.ACCEPTED, confirmed_at__isnull=True):
+            services.label_confirm(label=label)
+            done += 1
+        self.message_user(request, f"{done} label(s) confirmed.", messages.SUCCESS)
 
 
 @admin.register(RateEstimate)

@@ -212,6 +212,7 @@ class AttributeGroupViewSet(mixins.ListModelMixin, mixins.RetrieveModelMixin, Ro
                 attributes=[dict(a) for a in data["attributes"]],
                 min_matches=data.get("min_matches"),
                 accept_confidence=data.get("accept_confidence"),
+                aggregation=data.get("aggregation"),
             )
         except DjangoValidationError as exc:
             raise _drf_validation(exc) from exc

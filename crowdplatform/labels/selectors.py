@@ -284,10 +284,11 @@ def observation_windows(
 
 
 def playable_attributes(*, group: AttributeGroup, min_per_attribute: int = 1) -> list[Attribute]:
-    """Attributes of the group with at least ``min_per_attribute`` known labels."""
+    """Attributes of the group with at least ``min_per_attribute`` known labels
+    (:func:`labels_usable_as_known`)."""
     return list(
         group.attributes.annotate(
-            known=Count("labels", filter=Q(labels__status__in=Label.KNOWN, labels__group=group))
+            known=Count("labels", filter=known_label_q("labels__") & Q(labels__group=group))
         )
         .filter(known__gte=min_per_attribute)
         .order_by("name")
@@ -301,7 +302,8 @@ def ground_truth_for_game(
     *,
     rng: random.Random | None = None,
 ) -> dict[Attribute, list[Label]]:
-    """Up to ``per_attribute`` known labels (ground truth or accepted) per attribute.
+    """Up to ``per_attribute`` known labels (ground truth, or accepted and confirmed:
+    :func:`labels_usable_as_known`) per attribute.
 
     Sampled uniformly at random (pass ``rng`` for a reproducible pick); an attribute with
     fewer known labels gets all it has. Labels come with ``image`` loaded.
@@ -311,9 +313,7 @@ def ground_truth_for_game(
     out: dict[Attribute, list[Label]] = {}
     for attribute in chosen:
         ids = list(
-            Label.objects.filter(
-                group=group, attribute=attribute, status__in=Label.KNOWN
-            ).values_list("pk", flat=True)
+            labels_usable_as_known(group).filter(attribute=attribute).values_list("pk", flat=True)
         )
         pick = rng.sample(ids, min(per_attribute, len(ids)))
         labels = Label.objects.filter(pk__in=pick).select_related("image", "attribute")
@@ -408,3 +408,53 @@ def draw_share(group: AttributeGroup, label: Label) -> float | None:
             shares = {label.pk: float(p) for label, p in zip(pool, pi, strict=True)}
         cache.set(key, shares, 60)
     return shares.get(label.pk)
+
+
+def label_decision_public(label: Label) -> dict:
+    """``Label.decision`` as a robot client sees it: players numbered 1, 2, … in the
+    order they first matched (no account ids), probation matches only counted."""
+    data = dict(label.decision or {})
+    if not data:
+        return {}
+    order: dict[object, int] = {}
+    evidence = []
+    for entry in data.get("evidence", []):
+        number = order.setdefault(entry.get("player"), len(order) + 1)
+        evidence.append({**entry, "player": number})
+    data["evidence"] = evidence
+    data["not_counted"] = len(data.get("not_counted", []))
+    return {k: data[k] for k in _PUBLIC_DECISION if k in data}
+
+
+_PUBLIC_DECISION = (
+    "rule",
+    "acceptance",
+    "accepted",
+    "reason",
+    "attribute",
+    "confidence",
+    "players",
+    "matches",
+    "posterior",
+    "evidence",
+    "not_counted",
+)
+
+
+def labels_usable_as_known(group: AttributeGroup | None = None) -> QuerySet[Label]:
+    """Labels a game may show as known tiles or use as honeypots: ground truth, and
+    accepted crowd labels once confirmed (``confirmed_at``: by a requester, or a second
+    acceptance round), so that one bad acceptance cannot teach the wrong answer."""
+    qs = Label.objects.filter(
+        Q(status=Label.Status.GROUND_TRUTH)
+        | Q(status=Label.Status.ACCEPTED, confirmed_at__isnull=False)
+    )
+    return qs if group is None else qs.filter(group=group)
+
+
+def known_label_q(prefix: str = "") -> Q:
+    """:func:`labels_usable_as_known` as a ``Q`` on a relation (``prefix``, e.g.
+    ``"labels__"``)."""
+    return Q(**{f"{prefix}status": Label.Status.GROUND_TRUTH}) | Q(
+        **{f"{prefix}status": Label.Status.ACCEPTED, f"{prefix}confirmed_at__isnull": False}
+    )

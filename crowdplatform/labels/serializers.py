@@ -187,6 +187,7 @@ class AttributeGroupSerializer(serializers.ModelSerializer):
             "attributes",
             "min_matches",
             "accept_confidence",
+            "aggregation",
             "created_at",
         ]
         read_only_fields = fields
@@ -206,6 +207,12 @@ class AttributeGroupCreateSerializer(RejectUnknownFields, serializers.Serializer
         required=False,
         min_value=Decimal("0.0001"),
         max_value=Decimal("1"),
+    )
+    aggregation = serializers.ChoiceField(
+        choices=AttributeGroup.Aggregation.choices,
+        required=False,
+        help_text="weighted (default): skill-weighted posterior over distinct players; "
+        "share: seed 001's share of matches.",
     )
 
 
@@ -312,6 +319,7 @@ class LabelRequestSerializer(serializers.ModelSerializer):
     counts = serializers.SerializerMethodField()
     wilson_95 = serializers.SerializerMethodField()
     eta_seconds = serializers.SerializerMethodField()
+    decision = serializers.SerializerMethodField()
     callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
     accept_confidence = serializers.DecimalField(
         max_digits=5, decimal_places=4, coerce_to_string=False, read_only=True
@@ -333,6 +341,7 @@ class LabelRequestSerializer(serializers.ModelSerializer):
             "counts",
             "wilson_95",
             "eta_seconds",
+            "decision",
             "min_matches",
             "accept_confidence",
             "callback_url",
@@ -369,3 +378,41 @@ class LabelRequestSerializer(serializers.ModelSerializer):
         if obj.status == Label.Status.REQUEST and obj.group_id not in rates:
             rates[obj.group_id] = selectors.group_rate(group=obj.group)
         return selectors.label_eta_seconds(obj, self._counts(obj), rates.get(obj.group_id))
+
+    @extend_schema_field(
+        {
+            "type": "object",
+            "description": "How the label stands and, once accepted, why: the rule "
+            "(posterior, vote or share), the acceptance rule (weighted or share), the "
+            "players and matches counted, the posterior per attribute, and per counted "
+            "player (numbered, not named) their attribute, weight and reliability. "
+            "not_counted: matches stored but weighing nothing (players on probation).",
+            "properties": {
+                "rule": {"type": "string", "enum": ["posterior", "vote", "share"]},
+                "acceptance": {"type": "string", "enum": ["weighted", "share"]},
+                "accepted": {"type": "boolean"},
+                "reason": {"type": "string"},
+                "attribute": {"type": "string", "nullable": True},
+                "confidence": {"type": "number"},
+                "players": {"type": "integer"},
+                "matches": {"type": "integer"},
+                "posterior": {"type": "object", "additionalProperties": {"type": "number"}},
+                "evidence": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "properties": {
+                            "player": {"type": "integer"},
+                            "attribute": {"type": "string"},
+                            "weight": {"type": "number", "nullable": True},
+                            "reliability": {"type": "number", "nullable": True},
+                            "matches": {"type": "integer"},
+                        },
+                    },
+                },
+                "not_counted": {"type": "integer"},
+            },
+        }
+    )
+    def get_decision(self, obj: Label) -> dict:
+        return selectors.label_decision_public(obj)

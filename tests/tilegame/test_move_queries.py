@@ -49,10 +49,12 @@ def _play(player: Player, n: int, rng: random.Random, *, unknown: float) -> int:
     return matches
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize(("seed", "cap"), [(1, None), (2, 1), (3, 1)])
 def test_statements_per_verified_batch_are_at_most_5_plus_2_per_recorded_match(
-    worker_client, worker, group, django_assert_max_num_queries, seed
+    worker_client, worker, group, django_assert_max_num_queries, settings, seed, cap
 ):
+    # cap 1 (the default): a request met again in a later session is not recorded again
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = cap
     rng = random.Random(seed)
     trained(worker, level=3)
     # no label reaches acceptance here: accepting (once per label) also reads the label
@@ -77,7 +79,8 @@ def test_statements_per_verified_batch_are_at_most_5_plus_2_per_recorded_match(
                 )
             k = _recorded() - before
             statements, control = _split(ctx)
-            assert outcome.new_actions == len(body["actions"]) and k == claimed
+            assert outcome.new_actions == len(body["actions"])
+            assert k == claimed if cap is None else k <= claimed
             assert len(statements) <= 5 + 2 * k, statements
             assert len(control) == 2  # one transaction (here a savepoint in the test's)
             seen[k] = seen.get(k, 0) + 1

@@ -11,6 +11,7 @@ from crowdplatform.labels.services.labels import (
     attribute_resolve,
     bbox_check,
     ground_truth_create,
+    label_confirm,
     label_request_create,
     label_withdraw,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "bbox_check",
     "ground_truth_create",
     "image_store",
+    "label_confirm",
     "label_request_create",
     "label_withdraw",
     "match_record",

@@ -128,8 +128,12 @@ def attribute_group_create(
     description: str = "",
     min_matches: int | None = None,
     accept_confidence: Decimal | float | str | None = None,
+    aggregation: str | None = None,
 ) -> AttributeGroup:
     """A new group with its attributes (``(name, supercategory)`` pairs, dicts or names).
+
+    ``aggregation``: ``weighted`` (default: skill-weighted posterior over distinct
+    players) or ``share`` (seed 001's plain share of matches).
 
     ``owner`` is None for a platform group, else a *verified* robot client. A client
     group may not take the name of a platform group (names then stay unambiguous).
@@ -149,7 +153,11 @@ def attribute_group_create(
     if clash.exists():
         raise _invalid("name", f"An attribute group named {name!r} exists already.")
     specs = _attribute_specs(attributes)
+    aggregation = aggregation or AttributeGroup.Aggregation.WEIGHTED
+    if aggregation not in AttributeGroup.Aggregation.values:
+        raise _invalid("aggregation", "Use 'weighted' or 'share'.")
     group = AttributeGroup(
+        aggregation=aggregation,
         owner=owner,
         name=name,
         description=description or "",
@@ -326,4 +334,21 @@ def label_withdraw(*, label: Label) -> Label:
     locked.status = Label.Status.WITHDRAWN
     locked.withdrawn_at = timezone.now()
     locked.save(update_fields=["status", "withdrawn_at", "updated_at"])
+    return locked
+
+
+@transaction.atomic
+def label_confirm(*, label: Label) -> Label:
+    """Confirm an accepted crowd label: from now on games may show it as a known tile or
+    use it as a honeypot (:func:`crowdplatform.labels.selectors.labels_usable_as_known`).
+
+    Confirming twice is a no-op. Raises :class:`LabelConflict` unless the label is
+    accepted (ground truth needs no confirmation; an open request has no result yet).
+    """
+    locked = Label.objects.select_for_update().get(pk=label.pk)
+    if locked.status != Label.Status.ACCEPTED:
+        raise LabelConflict(f"A label with status {locked.status!r} cannot be confirmed.")
+    if locked.confirmed_at is None:
+        locked.confirmed_at = timezone.now()
+        locked.save(update_fields=["confirmed_at", "updated_at"])
     return locked
