@@ -11,3 +11,9 @@ from tests.labels.factories import platform_group
 def group(db):
     """A platform attribute group (stiffness: soft, medium, hard) with no labels yet."""
     return platform_group()
+
+
+@pytest.fixture
+def share_group(db):
+    """A platform group that keeps seed 001's plain rule (``aggregation = "share"``)."""
+    return platform_group(name="stiffness-share", aggregation="share")

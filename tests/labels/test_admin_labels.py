@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from decimal import Decimal
 from unittest import mock
 
 import pytest
@@ -36,7 +37,8 @@ def requester_browser():
     return browser
 
 
-def test_label_list_filters_and_confidence_bar(requester_browser, robot, group):
+def test_label_list_filters_and_confidence_bar(requester_browser, robot, share_group):
+    group = share_group  # the share rule: confidence = 3 of 4 matches
     label = label_request(robot[0], group, min_matches=10)
     for attribute in ["soft"] * 3 + ["hard"]:
         record(label, attribute, game_session(group))
@@ -139,7 +141,14 @@ def test_group_admin_shows_attributes_and_counts(requester_browser, robot, group
 def test_retry_action_sends_a_failed_delivery_again(
     requester_browser, robot, group, django_capture_on_commit_callbacks
 ):
-    label = label_request(robot[0], group, min_matches=1, callback_url="https://r.example.org/h")
+    # one trusted player (reliability 0.9): posterior 0.9
+    label = label_request(
+        robot[0],
+        group,
+        min_matches=1,
+        accept_confidence=Decimal("0.8"),
+        callback_url="https://r.example.org/h",
+    )
     failing = mock.Mock(status_code=410, text="gone")
     with (
         mock.patch("crowdplatform.core.http.post", return_value=failing),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from decimal import Decimal
 
 import pytest
 
@@ -222,7 +223,8 @@ def test_list_filters_and_pagination(robot, robot_api, group):
     assert bad_group.status_code == 400 and "attribute_group" in bad_group.json()
 
 
-def test_detail_shows_counts_confidence_and_wilson(robot, robot_api, group):
+def test_detail_shows_counts_confidence_and_wilson(robot, robot_api, share_group):
+    group = share_group  # the share rule: confidence = 8 of 10 matches
     label = label_request(robot[0], group, min_matches=10)
     for attribute in ["soft"] * 8 + ["hard"] * 2:
         record(label, attribute, game_session(group))
@@ -277,7 +279,7 @@ def test_withdraw_keeps_the_label_and_takes_it_out_of_games(robot, robot_api, gr
 
 
 def test_withdrawing_an_accepted_label_is_a_409(robot, robot_api, group):
-    label = label_request(robot[0], group, min_matches=1)
+    label = label_request(robot[0], group, min_matches=1, accept_confidence=Decimal("0.8"))
     assert record(label, "hard", game_session(group)).accepted
     response = robot_api.delete(f"/api/v1/label-requests/{label.pk}/")
     assert response.status_code == 409

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import random
 from datetime import timedelta
+from decimal import Decimal
 
 import pytest
 from django.utils import timezone
@@ -175,8 +176,8 @@ def test_open_requests_for_a_game_prefer_fitting_hints_then_near_acceptance_then
     hinted = label_request(client, group, hints=["soft"])
     disjoint = label_request(client, group, hints=["hard"])
     withdrawn = label_withdraw(label=label_request(client, group))
-    accepted = label_request(client, group, min_matches=1)
-    record(accepted, "soft", game_session(group))
+    accepted = label_request(client, group, min_matches=1, accept_confidence=Decimal("0.8"))
+    assert record(accepted, "soft", game_session(group)).accepted
     picked = selectors.open_requests_for_game(group, [soft, medium], 10)
     assert picked == [hinted, near, oldest]
     assert disjoint not in picked and withdrawn not in picked and accepted not in picked

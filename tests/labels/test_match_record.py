@@ -22,7 +22,8 @@ from tests.labels.factories import (
 
 
 @pytest.mark.django_db
-def test_most_common_match_wins_with_its_share_as_confidence(robot, group):
+def test_most_common_match_wins_with_its_share_as_confidence(robot, share_group):
+    group = share_group  # seed 001's plain rule
     label = label_request(robot[0], group, min_matches=100)
     for attribute in ["hard", "soft", "soft", "medium", "soft"]:
         outcome = record(label, attribute, game_session(group))
@@ -39,7 +40,8 @@ def test_most_common_match_wins_with_its_share_as_confidence(robot, group):
 
 
 @pytest.mark.django_db
-def test_resubmitting_the_same_match_changes_nothing(robot, group):
+def test_resubmitting_the_same_match_changes_nothing(robot, group, settings):
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = None  # another chain of one session counts too
     label = label_request(robot[0], group)
     session = game_session(group)
     first = record(label, "soft", session, key="action-7")
@@ -67,7 +69,11 @@ def test_resubmitting_the_same_match_changes_nothing(robot, group):
         (4, "0.5", ["soft", "soft", "hard", "hard"], False),  # a tie is never accepted
     ],
 )
-def test_acceptance_is_exact_at_the_threshold(robot, group, min_matches, accept, votes, accepted):
+def test_acceptance_is_exact_at_the_threshold(
+    robot, share_group, min_matches, accept, votes, accepted
+):
+    """The share rule (seed 001's), kept per group, accepts exactly as before."""
+    group = share_group
     label = label_request(
         robot[0], group, min_matches=min_matches, accept_confidence=Decimal(accept)
     )
@@ -81,8 +87,15 @@ def test_acceptance_is_exact_at_the_threshold(robot, group, min_matches, accept,
 
 
 @pytest.mark.django_db
-def test_an_accepted_label_counts_no_more_matches_and_becomes_ground_truth_for_games(robot, group):
-    from crowdplatform.labels.selectors import ground_truth_for_game, open_requests_for_game
+def test_an_accepted_label_counts_no_more_matches_and_is_known_to_games_once_confirmed(
+    robot, group
+):
+    from crowdplatform.labels.selectors import (
+        ground_truth_for_game,
+        open_requests_for_game,
+        playable_attributes,
+    )
+    from crowdplatform.labels.services import label_confirm
 
     label = label_request(robot[0], group, min_matches=2)
     record(label, "hard", game_session(group))
@@ -90,10 +103,15 @@ def test_an_accepted_label_counts_no_more_matches_and_becomes_ground_truth_for_g
     late = record(label, "soft", game_session(group))
     assert not late.recorded and late.reason == "closed"
     label.refresh_from_db()
-    assert label.matches == 2 and label.confidence == 1.0
+    assert label.matches == 2 and label.confidence > 0.95
     hard = group.attributes.get(name="hard")
-    assert ground_truth_for_game(group, [hard], 5)[hard] == [label]
+    # accepted, not confirmed: never a known tile (nor a honeypot), the group not playable
+    assert ground_truth_for_game(group, [hard], 5)[hard] == []
+    assert playable_attributes(group=group) == []
     assert open_requests_for_game(group, list(group.attributes.all()), 5) == []
+    label_confirm(label=label)
+    assert ground_truth_for_game(group, [hard], 5)[hard] == [label]
+    assert playable_attributes(group=group) == [hard]
 
 
 @pytest.mark.django_db

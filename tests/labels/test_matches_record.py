@@ -32,6 +32,14 @@ from tests.labels.factories import (
     record,
 )
 
+
+@pytest.fixture(autouse=True)
+def _no_cap(settings):
+    """These tests play several matches of one label in one batch by one player: no cap
+    (the default cap of 1 is tested in test_trust.py and where a test sets it)."""
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = None
+
+
 TRANSACTION_CONTROL = ("SAVEPOINT", "RELEASE SAVEPOINT", "ROLLBACK TO SAVEPOINT", "BEGIN", "COMMIT")
 
 
@@ -83,7 +91,7 @@ def _twin_labels(robot, group, rng: random.Random) -> tuple[Label, Label]:
 @pytest.mark.parametrize("seed", range(12))
 def test_a_batch_ends_where_one_match_at_a_time_ends(robot, group, settings, seed):
     rng = random.Random(seed)
-    settings.LABELS_MAX_MATCHES_PER_PLAYER = rng.choice([None, 2, 3])
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = rng.choice([None, 1, 2, 3])
     pairs = [_twin_labels(robot[0], group, rng) for _ in range(rng.randint(1, 3))]
     if rng.random() < 0.3:  # ground truth takes no matches
         truth = ground_truth(group, "soft")
@@ -123,14 +131,15 @@ def test_resubmitting_a_batch_records_nothing_new(robot, group):
 
 
 @pytest.mark.django_db
-def test_a_label_that_changed_after_the_snapshot_is_recomputed_under_its_lock(robot, group):
+def test_a_label_that_changed_after_the_snapshot_is_recomputed_under_its_lock(robot, share_group):
+    group = share_group
     label = label_request(robot[0], group, min_matches=100)
     session = game_session(group)
     snapshots = label_snapshots([label.pk], player_id=session.player_id)
     record(label, "hard", game_session(group))  # another player, after the snapshot
     record(label, "hard", game_session(group))
     claims = _claims(group, label, ["soft", "soft", "soft"])
-    assert matches_preview(claims, snapshots) == 3
+    assert matches_preview(claims, snapshots, player_id=session.player_id) == 3
     outcome = matches_record(
         player=session.player, game_session=session, claims=claims, snapshots=snapshots
     )
@@ -160,7 +169,8 @@ def test_a_label_accepted_after_the_snapshot_takes_no_more_matches(robot, group)
 
 
 @pytest.mark.django_db
-def test_acceptance_inside_a_batch_closes_the_label_for_the_rest_of_it(robot, group):
+def test_acceptance_inside_a_batch_closes_the_label_for_the_rest_of_it(robot, share_group):
+    group = share_group  # three matches of one player: only the share rule accepts them
     label = label_request(
         robot[0], group, min_matches=3, callback_url="https://robot.example.org/hook"
     )
