@@ -42,6 +42,14 @@ def beat_schedule() -> dict[str, dict]:
             "task": "labels.matching_constant_estimate",
             "schedule": float(settings.LABELS_CM_ESTIMATE_SECONDS),
         },
+        "tilegame: players' skill (Dawid-Skene over matches, honeypots)": {
+            "task": "tilegame.player_skills_refresh",
+            "schedule": float(settings.LABELS_SKILL_REFRESH_SECONDS),
+        },
+        "hits: workers' gold accuracy into their skill": {
+            "task": "hits.worker_gold_refresh",
+            "schedule": float(settings.LABELS_SKILL_REFRESH_SECONDS),
+        },
         "webhooks: re-enqueue lost deliveries": {
             "task": "webhooks.sweep",
             "schedule": float(settings.WEBHOOK_SWEEP_SECONDS),

@@ -4,7 +4,9 @@
   (their slots go back to the pool);
 * ``hits.auto_approve`` -- submitted assignments whose auto-approval delay has passed ->
   approved, with the reward in the ledger;
-* ``hits.finish_campaigns`` -- campaigns past their lifetime -> finished.
+* ``hits.finish_campaigns`` -- campaigns past their lifetime -> finished;
+* ``hits.worker_gold_refresh`` -- each worker's gold counts into their one skill record
+  (``LABELS_SKILL_REFRESH_SECONDS``).
 
 Each is a status-checked UPDATE, so running one twice, or concurrently with a requester's
 review, never approves, expires or pays anything twice. The period is
@@ -44,3 +46,10 @@ def auto_approve(self) -> int:
 @shared_task(name="hits.finish_campaigns", **TASK_OPTIONS)
 def finish_campaigns(self) -> int:
     return campaigns_finish_expired()
+
+
+@shared_task(name="hits.worker_gold_refresh", **TASK_OPTIONS)
+def worker_gold_refresh(self) -> int:
+    from hits.skills import worker_gold_refresh as refresh
+
+    return refresh()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from axes.models import AccessAttempt
 from django.contrib import admin, messages
 
-from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile
+from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile, WorkerSkill
 from crowdplatform.accounts.services import (
     robot_token_issue,
     robot_token_revoke,
@@ -145,3 +145,29 @@ class LoginLockoutAdmin(TenantAdminMixin, admin.ModelAdmin):
     def unlock(self, request, queryset) -> None:
         n, _ = queryset.delete()
         self.message_user(request, f"{n} lock-out record(s) removed.", messages.SUCCESS)
+
+
+@admin.register(WorkerSkill)
+class WorkerSkillAdmin(admin.ModelAdmin):
+    """Every worker's one skill record (refreshed by beat tasks; read-only here)."""
+
+    list_display = (
+        "user",
+        "reliability",
+        "honeypots_seen",
+        "honeypots_correct",
+        "gold_seen",
+        "gold_correct",
+        "game_answers",
+        "game_accuracy",
+        "refreshed_at",
+    )
+    search_fields = ("user__username",)
+    ordering = ("reliability",)
+    readonly_fields = (*list_display, "confusion")
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False

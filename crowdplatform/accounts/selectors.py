@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from crowdplatform.accounts.models import RobotClient, RobotToken, hash_token
+from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerSkill, hash_token
 from crowdplatform.accounts.services import REQUESTERS_GROUP
 
 
@@ -27,3 +27,32 @@ def robot_client_of(request) -> RobotClient | None:
     """The robot client making this API request, if it authenticated with a token."""
     auth = getattr(request, "auth", None)
     return auth.client if isinstance(auth, RobotToken) else None
+
+
+def skill_section(user) -> dict | None:
+    """The profile section of a worker's own skill, or None before their first answer.
+
+    Shown: the one reliability, the answers behind it (game and HIT gold together, one
+    counter: nothing that tells a honeypot from a request), whether the worker's game
+    matches count yet, and when it was last refreshed.
+    """
+    from django.conf import settings
+
+    skill = WorkerSkill.objects.filter(user=user).first()
+    if skill is None:
+        return None
+    need = int(settings.LABELS_PROBATION_HONEYPOTS)
+    rate = (skill.honeypots_correct + 1) / (skill.honeypots_seen + 2)
+    counting = need <= 0 or (
+        skill.honeypots_seen >= need and rate >= float(settings.LABELS_PROBATION_RELIABILITY)
+    )
+    return {
+        "title": "Your skill",
+        "template": "accounts/skill_section.html",
+        "context": {
+            "reliability": skill.reliability,
+            "answers": max(skill.game_answers, skill.honeypots_seen) + skill.gold_seen,
+            "counting": counting,
+            "refreshed_at": skill.refreshed_at,
+        },
+    }

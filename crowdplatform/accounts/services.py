@@ -1,4 +1,4 @@
-"""Writes for accounts: sign-up, robot clients, tokens, the requesters group."""
+"""Writes for accounts: sign-up, robot clients, tokens, the requesters group, worker skill."""
 
 from __future__ import annotations
 
@@ -12,7 +12,13 @@ from django.contrib.auth.models import Group, Permission
 from django.db import transaction
 from django.utils import timezone
 
-from crowdplatform.accounts.models import RobotClient, RobotToken, WorkerProfile, hash_token
+from crowdplatform.accounts.models import (
+    RobotClient,
+    RobotToken,
+    WorkerProfile,
+    WorkerSkill,
+    hash_token,
+)
 
 REQUESTERS_GROUP = "requesters"
 # Apps whose models requesters manage in the admin.
@@ -126,3 +132,52 @@ def signup_allowed(*, address: str) -> bool:
     except CACHE_ERRORS:
         return True
     return count <= int(settings.SIGNUP_LIMIT_PER_HOUR)
+
+
+#: Game answers a Dawid–Skene accuracy needs before it replaces the honeypot counts.
+SKILL_MIN_GAME_ANSWERS = 5
+
+
+def skill_reliability(
+    *,
+    honeypots_seen: int,
+    honeypots_correct: int,
+    gold_seen: int,
+    gold_correct: int,
+    game_answers: int = 0,
+    game_accuracy: float | None = None,
+) -> float:
+    """One reliability from every kind of answer: a Beta(1, 1) posterior mean.
+
+    The game contributes its Dawid–Skene accuracy as ``game_answers`` soft answers
+    (honeypots are among them, clamped to their truth in the fit) once there are
+    ``SKILL_MIN_GAME_ANSWERS``; before, its honeypot counts. HIT gold adds its counts.
+    """
+    if game_accuracy is not None and game_answers >= SKILL_MIN_GAME_ANSWERS:
+        right, seen = float(game_accuracy) * game_answers, float(game_answers)
+    else:
+        right, seen = float(honeypots_correct), float(honeypots_seen)
+    value = (right + gold_correct + 1.0) / (seen + gold_seen + 2.0)
+    return min(max(value, 0.0), 1.0)
+
+
+def worker_skill_update(*, user_id: int, **fields) -> WorkerSkill:
+    """Store part of a worker's skill (the game's or the HITs' fields) and recompute
+    the one reliability from all of them."""
+    from django.utils import timezone
+
+    with transaction.atomic():
+        skill, _ = WorkerSkill.objects.select_for_update().get_or_create(user_id=user_id)
+        for name, value in fields.items():
+            setattr(skill, name, value)
+        skill.reliability = skill_reliability(
+            honeypots_seen=skill.honeypots_seen,
+            honeypots_correct=skill.honeypots_correct,
+            gold_seen=skill.gold_seen,
+            gold_correct=skill.gold_correct,
+            game_answers=skill.game_answers,
+            game_accuracy=skill.game_accuracy,
+        )
+        skill.refreshed_at = timezone.now()
+        skill.save()
+    return skill

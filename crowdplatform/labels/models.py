@@ -78,6 +78,7 @@ class AttributeGroup(models.Model):
         default=DEFAULT_ACCEPT_CONFIDENCE,
         validators=[MinValueValidator(Decimal("0.0001")), MaxValueValidator(Decimal("1"))],
     )
+
     class Aggregation(models.TextChoices):
         WEIGHTED = "weighted", "skill-weighted posterior, distinct players"
         SHARE = "share", "share of matches (seed 001's plain rule)"
