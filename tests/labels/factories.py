@@ -75,8 +75,10 @@ def ground_truth(group: AttributeGroup, attribute: str, owner=None) -> Label:
 _seeds = itertools.count(1000)
 
 
-#: The stored skill of a factory player: past probation (5 of 5 honeypots), reliability 0.9.
-TRUSTED = {"honeypots_seen": 5, "honeypots_correct": 5, "reliability": 0.9}
+#: The stored skill of a factory player: past probation (5 of 5 honeypots), reliability
+#: 0.97 (alone, a posterior of 0.97 over three attributes: one match accepts a request
+#: with min_matches 1 at the default 0.95).
+TRUSTED = {"honeypots_seen": 5, "honeypots_correct": 5, "reliability": 0.97}
 
 
 def player(username: str | None = None, *, trusted: bool = True, **skill):

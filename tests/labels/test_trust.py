@@ -36,13 +36,13 @@ def _record(path: str, label: Label, name: str, session, key: str = "a0"):
 
 # --- labels from posteriors ------------------------------------------------------------------
 
-# Two players of reliability 0.9 agreeing, three attributes (one-coin model, uniform
-# prior): posterior = 0.81 / (0.81 + 2 * 0.05**2) = 0.993865...
-TWO_AGREE = 0.81 / (0.81 + 2 * 0.0025)
+# Two players of reliability 0.97 agreeing, three attributes (one-coin model, uniform
+# prior): posterior = 0.97**2 / (0.97**2 + 2 * 0.015**2) = 0.999522...
+TWO_AGREE = 0.97**2 / (0.97**2 + 2 * 0.015**2)
 
 
 @pytest.mark.parametrize("path", ["single", "batch"])
-@pytest.mark.parametrize(("threshold", "accepted"), [("0.9938", True), ("0.9939", False)])
+@pytest.mark.parametrize(("threshold", "accepted"), [("0.9995", True), ("0.9996", False)])
 def test_the_posterior_accepts_at_its_threshold_and_not_just_below_it(
     robot, group, path, threshold, accepted
 ):
@@ -170,7 +170,7 @@ def test_an_accepted_label_records_the_rule_players_and_weights(robot, robot_api
     assert [e["player"] for e in decision["evidence"]] == [p.pk for p in players]
     # the log-likelihood ratio each answer adds: log(r / ((1 - r) / 2))
     assert [e["weight"] for e in decision["evidence"]] == [
-        pytest.approx(math.log(0.9 / 0.05), abs=1e-5),
+        pytest.approx(math.log(0.97 / 0.015), abs=1e-5),
         pytest.approx(math.log(0.8 / 0.1), abs=1e-5),
     ]
     assert decision["posterior"]["hard"] == pytest.approx(label.confidence, abs=1e-6)
@@ -197,3 +197,22 @@ def test_the_admin_shows_the_decision_and_confirms_labels(robot, group, admin_cl
     label.refresh_from_db()
     assert label.confirmed_at is not None
     assert labels_usable_as_known(group).filter(pk=label.pk).exists()
+
+
+def test_the_cap_holds_apart_for_probation_so_a_qualified_player_still_counts_once(robot, group):
+    newcomer = player(trusted=False)
+    label = label_request(robot[0], group, min_matches=1, accept_confidence=Decimal("0.99"))
+    on_probation = [
+        _batch(label, "soft", game_session(group, newcomer), honeypots=(1, 1)).outcomes[0]
+        for _ in range(2)
+    ]
+    assert [o.reason for o in on_probation] == ["recorded", "capped"]
+    qualified = [
+        _batch(label, "soft", game_session(group, newcomer), honeypots=(3, 3)).outcomes[0]
+        for _ in range(2)
+    ]
+    assert [o.reason for o in qualified] == ["recorded", "capped"]
+    weights = sorted(Match.objects.filter(label=label).values_list("weight", flat=True))
+    assert weights == [0.0, pytest.approx(0.8)]
+    label.refresh_from_db()
+    assert label.decision["players"] == 1 and len(label.decision["not_counted"]) == 1

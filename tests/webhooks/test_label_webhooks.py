@@ -112,7 +112,9 @@ def test_the_result_is_posted_signed_with_the_clients_secret(
     )
     result = payload["label"]
     assert (result["id"], result["status"], result["attribute"]) == (label.pk, "accepted", "hard")
-    assert result["counts"] == {"hard": 2} and result["confidence"] == 1.0
+    # two players of reliability 0.97 agree: posterior 0.97² / (0.97² + 2 · 0.015²)
+    assert result["counts"] == {"hard": 2}
+    assert result["confidence"] == pytest.approx(0.97**2 / (0.97**2 + 2 * 0.015**2))
     assert result["wilson_95"][1] == 1.0
     assert delivery.status == "delivered" and delivery.attempts == 1
     assert delivery.last_status_code == 200 and delivery.delivered_at is not None

@@ -24,7 +24,9 @@
    delivery, sent by Celery after the commit.
 
 Trust (issue 10). ``LABELS_MAX_MATCHES_PER_PLAYER`` (default 1) caps the matches one
-player may add to one label, whatever the number of sessions (``capped``). A player is
+player may add to one label, whatever the number of sessions (``capped``); under the
+weighted rule the cap holds separately for matches made on probation, so a player's one
+counted match can still follow once they qualify. A player is
 on **probation** until they have matched ``LABELS_PROBATION_HONEYPOTS`` (3) honeypots
 with a reliability ``(right + 1) / (seen + 2) >= LABELS_PROBATION_RELIABILITY`` (0.7):
 their matches are stored with weight 0 and never counted by the weighted rule (the
@@ -365,9 +367,15 @@ def match_record(
     if hint_ids and attribute.pk not in hint_ids:
         return MatchOutcome(False, NOT_PERMITTED, locked)
     cap = _cap()
-    if cap is not None and Match.objects.filter(label=locked, player=player).count() >= cap:
-        return MatchOutcome(False, CAPPED, locked)
     trust = player_trust(player.pk, honeypots=honeypots)
+    if cap is not None:
+        mine = Match.objects.filter(label=locked, player=player)
+        weighing = mine.filter(weight__gt=0).count()
+        used = _cap_used(
+            locked.group.aggregation, trust.match_weight, weighing, mine.count() - weighing
+        )
+        if used >= cap:
+            return MatchOutcome(False, CAPPED, locked)
 
     try:
         with transaction.atomic():
@@ -452,7 +460,10 @@ class LabelSnapshot:
     hints : frozenset[int]
         The permitted attribute ids; empty means any attribute of the group.
     player_matches : int
-        The player's matches of this label (read only when a per-player cap is set).
+        The player's matches of this label that weigh (read only when a per-player cap
+        is set).
+    player_probation : int
+        The player's matches of this label made on probation (weight 0).
     aggregation : str
         The group's rule (``weighted`` or ``share``).
     votes : list of Vote
@@ -471,6 +482,7 @@ class LabelSnapshot:
     names: dict[int, str] = field(default_factory=dict)
     hints: frozenset[int] = frozenset()
     player_matches: int = 0
+    player_probation: int = 0
     aggregation: str = AttributeGroup.Aggregation.WEIGHTED
     votes: list[Vote] = field(default_factory=list)
     trust: PlayerTrust | None = None
@@ -531,7 +543,12 @@ _SNAPSHOT_SQL = {
         " WHERE m.label_id = {label})"
     ),
 }
-_PLAYER_SQL = "(SELECT COUNT(*) FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
+# the player's matches of the label: weighing ones : made on probation
+_PLAYER_SQL = (
+    "(SELECT CAST(COUNT(CASE WHEN m.weight > 0 THEN 1 END) AS TEXT) || ':' ||"
+    " CAST(COUNT(CASE WHEN m.weight <= 0 THEN 1 END) AS TEXT)"
+    " FROM {matches} m WHERE m.label_id = {label} AND m.player_id = %s)"
+)
 _TRUST_SQL = (
     "(SELECT CAST(w.reliability AS TEXT) || ':' || CAST(w.honeypots_seen AS TEXT) || ':'"
     " || CAST(w.honeypots_correct AS TEXT) FROM {skills} w WHERE w.user_id = %s)"
@@ -602,7 +619,8 @@ def label_snapshot_from(row: Mapping[str, Any], pk: int) -> LabelSnapshot:
         counts={int(a): int(n) for a, n in _split(row["snap_counts"])},
         names={int(a): name for a, name in _split(row["snap_names"])},
         hints=frozenset(int(h) for h in (row["snap_hints"] or "").split(",") if h),
-        player_matches=int(row.get("snap_player") or 0),
+        player_matches=int((row.get("snap_player") or "0:0").split(":")[0]),
+        player_probation=int((row.get("snap_player") or "0:0").split(":")[1]),
         aggregation=row["snap_aggregation"] or AttributeGroup.Aggregation.WEIGHTED,
         votes=_votes_parse(row["snap_votes"]),
         trust=_trust_parse(row["snap_trust"]) if "snap_trust" in row else None,
@@ -668,7 +686,7 @@ def _plan(
     if snap.status != Label.Status.REQUEST:
         plan.reasons = [CLOSED] * len(claims)
         return plan
-    mine = snap.player_matches
+    mine = _cap_used(snap.aggregation, plan.weight, snap.player_matches, snap.player_probation)
     votes = list(snap.votes)
     decision = None
     for claim in claims:
@@ -695,6 +713,16 @@ def _plan(
     if decision is not None:
         plan.winner, plan.confidence = _winner_fields(decision, snap.names, counts)
     return plan
+
+
+def _cap_used(aggregation: str, weight: float, weighing: int, probation: int) -> int:
+    """The player's matches of a label that count against ``LABELS_MAX_MATCHES_PER_PLAYER``:
+    under the weighted rule the cap holds separately for matches that weigh and matches
+    made on probation (a player who qualifies later still adds their counted one); under
+    the share rule every match counts against it."""
+    if aggregation == AttributeGroup.Aggregation.SHARE:
+        return weighing + probation
+    return weighing if weight > 0 else probation
 
 
 def _label_fields(plan: _Plan, now: datetime) -> dict[str, Any]:

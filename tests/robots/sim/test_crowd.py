@@ -17,7 +17,7 @@ from tilegame import engine
 # The platform's acceptance rule today is the plain share rule with no per-player cap: one
 # scripted account gets a wrong label accepted (issue 10). Flip this to False when the trust
 # rules (one match per player, honeypots before a new account counts, ...) are wired in.
-TODAY_ONE_BOT_POISONS = True
+TODAY_ONE_BOT_POISONS = False
 
 ATTRS = ("soft", "medium", "hard")
 
@@ -257,12 +257,14 @@ def run(crowd_server, name: str, *, max_seconds: float = 20.0, **options):
 @pytest.mark.slow
 @pytest.mark.django_db(transaction=True)
 def test_honest_players_get_the_right_labels_accepted(crowd_server):
-    result = run(crowd_server, "honest", players=3, requests=2, accuracy=1.0)
+    # five distinct players (min_matches 5 counts players, one match each), each past
+    # probation (3 honeypots) before their match counts
+    result = run(crowd_server, "honest", players=5, requests=2, accuracy=1.0, max_seconds=40.0)
     summary = result["summary"]
     assert (summary["accepted_right"], summary["accepted_wrong"], summary["open"]) == (2, 0, 0)
     honest = result["populations"]["honest"]
     assert honest["refusals"] == {} and honest["matches_wrong"] == 0
-    assert result["accounts_created"] == 3
+    assert result["accounts_created"] == 5
     for row in result["labels"]:
         assert row["seconds"] > 0 and row["counts"] == {row["truth"]: row["matches"]}
 

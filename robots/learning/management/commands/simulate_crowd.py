@@ -146,13 +146,15 @@ def serve_in_process() -> tuple[str, Callable[[], None]]:
 
 
 def platform_rule(group: AttributeGroup) -> dict[str, Any]:
-    """How the platform accepts a label today, as the report states it."""
+    """How the platform accepts a label, as the report states it."""
     cap = settings.LABELS_MAX_MATCHES_PER_PLAYER
     return {
-        "aggregation": getattr(group, "aggregation", "share"),
+        "aggregation": group.aggregation,
         "min_matches": group.min_matches,
         "accept_confidence": float(group.accept_confidence),
         "max_matches_per_player": cap,
+        "probation_honeypots": int(settings.LABELS_PROBATION_HONEYPOTS),
+        "probation_reliability": float(settings.LABELS_PROBATION_RELIABILITY),
         "c_m": current_cm(),
         "c_m_source": "live estimate" if RateEstimate.objects.exists() else "paper (0.0241/s)",
     }
@@ -160,9 +162,17 @@ def platform_rule(group: AttributeGroup) -> dict[str, Any]:
 
 def rule_text(rule: dict[str, Any]) -> str:
     cap = rule["max_matches_per_player"]
+    capped = "no per-player cap" if not cap else f"cap {cap}"
+    if rule["aggregation"] == "share":
+        return (
+            f"share: >= {rule['min_matches']} matches, share >= "
+            f"{rule['accept_confidence']:g}, {capped}"
+        )
     return (
-        f"{rule['aggregation']}: >= {rule['min_matches']} matches, share >= "
-        f"{rule['accept_confidence']:g}, {'no per-player cap' if not cap else f'cap {cap}'}"
+        f"weighted: >= {rule['min_matches']} distinct players, posterior >= "
+        f"{rule['accept_confidence']:g}, {capped}, probation until "
+        f"{rule.get('probation_honeypots', 0)} honeypots at reliability >= "
+        f"{rule.get('probation_reliability', 0):g}"
     )
 
 
