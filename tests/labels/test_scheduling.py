@@ -36,7 +36,8 @@ def test_players_do_not_all_see_the_same_top_requests(robot, group):
     assert fixed == selectors.open_requests_for_game(group, attributes, 2)
 
 
-def test_a_contested_request_is_drawn_less_but_still_drawn(robot, group):
+def test_a_contested_request_is_drawn_less_but_still_drawn(robot, share_group):
+    group = share_group  # the share rule keeps 2 of 4 open past min_matches
     contested = label_request(robot[0], group, min_matches=2)
     for attribute in ("soft", "hard", "soft", "hard"):
         record(contested, attribute, game_session(group))
