@@ -146,9 +146,8 @@ def session_for_moves(*, player, session_id: int, lock: bool = False) -> MovesSn
     session = _from_row(GameSession, connection, _converters(GameSession, connection), rows[0][:n])
     tiles: dict[int, SessionTile] = {}
     labels: dict[int, LabelSnapshot] = {}
-    seen, _, right = (dict(zip(names, rows[0], strict=True))["stats_honeypots"] or "0:0").partition(
-        ":"
-    )
+    honeypots = rows[0][names.index("stats_honeypots")] or "0:0"
+    seen, _, right = honeypots.partition(":")
     for values in rows:
         row = dict(zip(names[n:], values[n:], strict=True))
         if row["tile_index"] is None:  # a tile set of known tiles only
