@@ -170,9 +170,11 @@ def test_ground_truth_takes_no_matches(group):
 
 
 @pytest.mark.django_db(transaction=True)
-def test_concurrent_matches_for_one_label_are_counted_exactly(robot, group):
+def test_concurrent_matches_for_one_label_are_counted_exactly(robot, share_group, settings):
     if connection.vendor != "postgresql":
         pytest.skip("real concurrency needs PostgreSQL (SQLite serialises writers)")
+    group = share_group  # the label shows the majority share, checked below
+    settings.LABELS_MAX_MATCHES_PER_PLAYER = None  # six matches per player
     label = label_request(robot[0], group, min_matches=10_000)
     players = [game_session(group) for _ in range(12)]
     per_thread = 6

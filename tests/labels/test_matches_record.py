@@ -231,9 +231,10 @@ def test_a_batch_costs_one_update_per_label_one_insert_and_one_counts_upsert(rob
 
 
 @pytest.mark.django_db(transaction=True)
-def test_concurrent_batches_with_stale_snapshots_are_counted_exactly(robot, group):
+def test_concurrent_batches_with_stale_snapshots_are_counted_exactly(robot, share_group):
     if connection.vendor != "postgresql":
         pytest.skip("real concurrency needs PostgreSQL (SQLite serialises writers)")
+    group = share_group  # the label shows the majority share, checked below
     labels = [label_request(robot[0], group, min_matches=10_000) for _ in range(2)]
     ids = dict(group.attributes.values_list("name", "pk"))
     sessions = [game_session(group) for _ in range(6)]
