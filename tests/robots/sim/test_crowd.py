@@ -14,9 +14,9 @@ from robots.sim import crowd
 from robots.sim.crowd import Fact, Game, World
 from tilegame import engine
 
-# The platform's acceptance rule today is the plain share rule with no per-player cap: one
-# scripted account gets a wrong label accepted (issue 10). Flip this to False when the trust
-# rules (one match per player, honeypots before a new account counts, ...) are wired in.
+# Under seed 001's plain share rule with no per-player cap one scripted account got a wrong
+# label accepted (issue 10). With the trust rules (a posterior over distinct players, one
+# match per player and label, no weight before a new account's honeypots) it gets none.
 TODAY_ONE_BOT_POISONS = False
 
 ATTRS = ("soft", "medium", "hard")
