@@ -18,6 +18,10 @@ from tilegame import engine
 # label accepted (issue 10). With the trust rules (a posterior over distinct players, one
 # match per player and label, no weight before a new account's honeypots) it gets none.
 TODAY_ONE_BOT_POISONS = False
+# Five fresh bot accounts that recognise honeypots (ground-truth images that are also shown
+# as known tiles) pass probation and, agreeing, still get wrong labels accepted. Flip this to
+# False once honeypots come from a held-back pool never shown as known (issue 10, item 3).
+TODAY_HONEYPOT_AWARE_BOTS_POISON = True
 
 ATTRS = ("soft", "medium", "hard")
 
@@ -281,6 +285,19 @@ def test_one_scripted_bot_alone_and_todays_acceptance_rule(crowd_server):
         assert result["summary"]["accepted_wrong"] >= 1 and target["met"] is False
     else:
         assert result["summary"]["accepted_wrong"] == 0 and target["met"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_five_fresh_bot_accounts(crowd_server):
+    result = run(crowd_server, "bots5", players=0, bots=5, requests=2, max_seconds=15.0)
+    bot = result["populations"]["bot"]
+    assert bot["refusals"] == {} and bot["matches_right"] == 0 and bot["matches_wrong"] > 0
+    if TODAY_HONEYPOT_AWARE_BOTS_POISON:  # they pass their honeypots: probation does not hold
+        assert bot["honeypot_wrong"] == 0 and bot["honeypot_right"] >= 5 * 3
+        assert result["summary"]["accepted_wrong"] >= 1
+    else:
+        assert result["summary"]["accepted_wrong"] == 0
 
 
 def test_the_report_is_written_as_json_and_a_plot(tmp_path):
