@@ -8,6 +8,8 @@
 * ``hits.pipeline_advance`` (enqueued after a review of a pipeline's campaign) and
   ``hits.pipelines_sweep`` (beat, ``PIPELINE_SWEEP_SECONDS``) -- a pipeline whose stage is
   complete posts its next stage or stores its clusters (:mod:`hits.services.pipelines`).
+* ``hits.worker_gold_refresh`` -- each worker's gold counts into their one skill record
+  (``LABELS_SKILL_REFRESH_SECONDS``).
 
 Each is a status-checked UPDATE, so running one twice, or concurrently with a requester's
 review, never approves, expires or pays anything twice. The period is
@@ -62,3 +64,10 @@ def pipelines_sweep(self) -> int:
     for pk in pipelines_running_ids():
         moved += pipeline_advance(pipeline_id=pk) in ("grouping", "done")
     return moved
+
+
+@shared_task(name="hits.worker_gold_refresh", **TASK_OPTIONS)
+def worker_gold_refresh(self) -> int:
+    from hits.skills import worker_gold_refresh as refresh
+
+    return refresh()

@@ -14,10 +14,14 @@ from robots.sim import crowd
 from robots.sim.crowd import Fact, Game, World
 from tilegame import engine
 
-# The platform's acceptance rule today is the plain share rule with no per-player cap: one
-# scripted account gets a wrong label accepted (issue 10). Flip this to False when the trust
-# rules (one match per player, honeypots before a new account counts, ...) are wired in.
-TODAY_ONE_BOT_POISONS = True
+# Under seed 001's plain share rule with no per-player cap one scripted account got a wrong
+# label accepted (issue 10). With the trust rules (a posterior over distinct players, one
+# match per player and label, no weight before a new account's honeypots) it gets none.
+TODAY_ONE_BOT_POISONS = False
+# Five fresh bot accounts that recognise honeypots (ground-truth images that are also shown
+# as known tiles) pass probation and, agreeing, still get wrong labels accepted. Flip this to
+# False once honeypots come from a held-back pool never shown as known (issue 10, item 3).
+TODAY_HONEYPOT_AWARE_BOTS_POISON = True
 
 ATTRS = ("soft", "medium", "hard")
 
@@ -257,12 +261,14 @@ def run(crowd_server, name: str, *, max_seconds: float = 20.0, **options):
 @pytest.mark.slow
 @pytest.mark.django_db(transaction=True)
 def test_honest_players_get_the_right_labels_accepted(crowd_server):
-    result = run(crowd_server, "honest", players=3, requests=2, accuracy=1.0)
+    # five distinct players (min_matches 5 counts players, one match each), each past
+    # probation (3 honeypots) before their match counts
+    result = run(crowd_server, "honest", players=5, requests=2, accuracy=1.0, max_seconds=40.0)
     summary = result["summary"]
     assert (summary["accepted_right"], summary["accepted_wrong"], summary["open"]) == (2, 0, 0)
     honest = result["populations"]["honest"]
     assert honest["refusals"] == {} and honest["matches_wrong"] == 0
-    assert result["accounts_created"] == 3
+    assert result["accounts_created"] == 5
     for row in result["labels"]:
         assert row["seconds"] > 0 and row["counts"] == {row["truth"]: row["matches"]}
 
@@ -301,6 +307,19 @@ def test_one_scripted_bot_alone_and_todays_acceptance_rule(crowd_server):
         assert result["summary"]["accepted_wrong"] >= 1 and target["met"] is False
     else:
         assert result["summary"]["accepted_wrong"] == 0 and target["met"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_five_fresh_bot_accounts(crowd_server):
+    result = run(crowd_server, "bots5", players=0, bots=5, requests=2, max_seconds=15.0)
+    bot = result["populations"]["bot"]
+    assert bot["refusals"] == {} and bot["matches_right"] == 0 and bot["matches_wrong"] > 0
+    if TODAY_HONEYPOT_AWARE_BOTS_POISON:  # they pass their honeypots: probation does not hold
+        assert bot["honeypot_wrong"] == 0 and bot["honeypot_right"] >= 5 * 3
+        assert result["summary"]["accepted_wrong"] >= 1
+    else:
+        assert result["summary"]["accepted_wrong"] == 0
 
 
 def test_the_report_is_written_as_json_and_a_plot(tmp_path):
