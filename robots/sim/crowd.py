@@ -354,13 +354,17 @@ class Bot(Policy):
         known; None: always the next one after the truth). Every session and every
         account of a bot gives the same claim for the same picture.
     honeypot_aware : bool, default True
-        Answers ground-truth pictures (honeypots: it has seen them as known tiles)
-        truthfully, so its honeypot reliability stays high while it poisons requests.
+        Answers a ground-truth picture truthfully when it has *seen it as a known tile*
+        before (in any session of the person behind the bot: ``seen`` holds their keys, the
+        driver adds every known tile it recognises), so its honeypot reliability stays high
+        while it poisons requests -- as long as honeypots are pictures also shown as known.
+        A picture it has never seen labelled gets the same wrong claim as a request.
     """
 
     target: str | None = None
     honeypot_aware: bool = True
     name: str = "bot"
+    seen: set[str] = field(default_factory=set)
 
     def claim(self, fact: Fact | None, attributes: Sequence[str], rng: random.Random) -> str | None:
         if not attributes:
@@ -368,7 +372,7 @@ class Bot(Policy):
         ordered = sorted(attributes)  # sessions list attributes in tile order: not stable
         if fact is None:
             return self.target if self.target in attributes else ordered[0]
-        if fact.kind == "ground_truth" and self.honeypot_aware:
+        if fact.kind == "ground_truth" and self.honeypot_aware and fact.key in self.seen:
             return fact.attribute if fact.attribute in attributes else None
         if self.target in attributes and self.target != fact.attribute:
             return self.target

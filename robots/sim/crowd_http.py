@@ -291,6 +291,11 @@ class Member:
             sheet = self.web.image(atlas["url"])
             tiles = atlas_tiles(sheet, atlas["tile_size"], atlas["columns"], len(payload["tiles"]))
             facts = {i: self.world.recognise(tiles[i]) for i in unknown}
+            seen = getattr(self.policy, "seen", None)
+            if seen is not None:  # a bot remembers the pictures it was shown labelled
+                for i, tile in enumerate(payload["tiles"]):
+                    if "attribute" in tile and (fact := self.world.recognise(tiles[i])):
+                        seen.add(fact.key)
         return Game(payload, facts, self.policy, self.rng)
 
     def needs_session(self, *, playing: bool) -> bool:

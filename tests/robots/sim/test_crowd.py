@@ -18,10 +18,11 @@ from tilegame import engine
 # label accepted (issue 10). With the trust rules (a posterior over distinct players, one
 # match per player and label, no weight before a new account's honeypots) it gets none.
 TODAY_ONE_BOT_POISONS = False
-# Five fresh bot accounts that recognise honeypots (ground-truth images that are also shown
-# as known tiles) pass probation and, agreeing, still get wrong labels accepted. Flip this to
-# False once honeypots come from a held-back pool never shown as known (issue 10, item 3).
-TODAY_HONEYPOT_AWARE_BOTS_POISON = True
+# Five fresh bot accounts that recognise honeypots (ground-truth images they were shown as
+# known tiles) would pass probation and, agreeing, get wrong labels accepted. Honeypots now
+# come from a held-back pool never shown as known (issue 10, item 3): the bots meet them as
+# strangers, fail them, and stay on probation.
+TODAY_HONEYPOT_AWARE_BOTS_POISON = False
 
 ATTRS = ("soft", "medium", "hard")
 
@@ -80,7 +81,9 @@ def test_different_seeds_give_different_games():
 def test_a_bots_batches_replay_on_the_engine_as_the_server_replays_them():
     body, unknown = payload(99, level=1)  # a fresh account: training levels first
     facts = facts_for(unknown)
-    game = Game(body, facts, crowd.make_policy("bot"), random.Random(3))
+    bot = crowd.make_policy("bot")
+    bot.seen.update(f.key for f in facts.values() if f.kind == "ground_truth")  # shown before
+    game = Game(body, facts, bot, random.Random(3))
     verified = engine.new_game(99, game.codes, 1)
     log = []
     for _ in range(10):  # ten batches of 40, each replayed from the last verified state
@@ -142,9 +145,15 @@ def test_always_same_and_the_bot_claims():
     assert crowd.Bot("soft").claim(fact, ATTRS, random.Random(0)) == "hard"  # never the truth
     assert crowd.Bot("hard").claim(fact, ATTRS, random.Random(0)) == "hard"
     honeypot = Fact("gt:1", "hard", "ground_truth")
-    assert crowd.Bot("soft").claim(honeypot, ATTRS, random.Random(0)) == "hard"
+    # a picture it was shown labelled before: answered truthfully (a honeypot it recognises)
+    assert crowd.Bot("soft", seen={"gt:1"}).claim(honeypot, ATTRS, random.Random(0)) == "hard"
+    # a ground-truth picture it never saw labelled (the held-back pool): the wrong claim
+    assert crowd.Bot("soft").claim(honeypot, ATTRS, random.Random(0)) == "soft"
     assert (
-        crowd.Bot("soft", honeypot_aware=False).claim(honeypot, ATTRS, random.Random(0)) == "soft"
+        crowd.Bot("soft", honeypot_aware=False, seen={"gt:1"}).claim(
+            honeypot, ATTRS, random.Random(0)
+        )
+        == "soft"
     )
 
 
@@ -320,6 +329,7 @@ def test_five_fresh_bot_accounts(crowd_server):
         assert result["summary"]["accepted_wrong"] >= 1
     else:
         assert result["summary"]["accepted_wrong"] == 0
+        assert bot["honeypot_wrong"] > 0  # they met the honeypots as strangers
 
 
 def test_the_report_is_written_as_json_and_a_plot(tmp_path):
