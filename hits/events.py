@@ -13,12 +13,20 @@ Bodies (besides ``event`` and ``delivery_id``, added by the webhooks app)::
 
 ``progress`` is :func:`hits.selectors.progress_of` as the change left it; ``worker_id`` is
 the platform's id of the worker (never a username).
+
+A robot client's campaign with an ``on_finish_job`` also gets that robot job when it
+finishes (:func:`on_finished`): ``jobs.create`` is enqueued by name after the commit
+(``hits`` may not import ``robots.jobs``), keyed ``campaign:<id>:finished``, so finishing
+twice (or the finish of a campaign and the beat sweep racing) makes one job.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from django.db import transaction
+
+from crowdplatform.celery import app as celery_app
 from crowdplatform.webhooks.models import WebhookDelivery
 from crowdplatform.webhooks.services import delivery_create
 
@@ -91,3 +99,34 @@ def delivery_for_finish(*, campaign: Campaign) -> WebhookDelivery | None:
         url=campaign.callback_url,
         data={"campaign": campaign_summary(campaign)},
     )
+
+
+def job_key(campaign: Campaign | int) -> str:
+    """The idempotency key of the job a campaign's finish dispatches."""
+    return f"{campaign_subject(campaign)}:finished"
+
+
+def job_for_finish(*, campaign: Campaign) -> dict[str, Any] | None:
+    """Enqueue (after the commit) the ``jobs.create`` of the campaign's ``on_finish_job``;
+    returns the task's arguments, or None when none was asked for. The payload is the
+    spec's plus ``"campaign": {"id", "title", "kind"}``."""
+    spec = campaign.on_finish_job
+    if not spec or not campaign.owner_client_id:
+        return None
+    payload = dict(spec.get("payload") or {})
+    payload["campaign"] = {"id": campaign.pk, "title": campaign.title, "kind": campaign.kind}
+    arguments = {
+        "client_id": campaign.owner_client_id,
+        "kind": spec["kind"],
+        "key": job_key(campaign),
+        "payload": payload,
+        "source": campaign_subject(campaign),
+    }
+    transaction.on_commit(lambda: celery_app.signature("jobs.create").delay(**arguments))
+    return arguments
+
+
+def on_finished(*, campaign: Campaign) -> None:
+    """Everything a finish tells the robot: the ``campaign.finished`` webhook and the job."""
+    delivery_for_finish(campaign=campaign)
+    job_for_finish(campaign=campaign)

@@ -163,6 +163,14 @@ class Campaign(models.Model):
             "(assignment.submitted, campaign.finished); empty for none."
         ),
     )
+    on_finish_job = models.JSONField(
+        null=True,
+        blank=True,
+        help_text=(
+            'A robot client\'s campaign: a robot job for it once the campaign finishes, '
+            '{"kind", "payload"} (crowdplatform.core.jobspec); empty for none.'
+        ),
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     published_at = models.DateTimeField(null=True, blank=True)
     expires_at = models.DateTimeField(null=True, blank=True)

@@ -11,6 +11,7 @@ from rest_framework import serializers
 
 from crowdplatform.core import http
 from crowdplatform.core.api import RejectUnknownFields
+from crowdplatform.core.jobspec import JobSpecField
 
 from .kinds import KindValidationError
 from .models import Campaign, QualificationRequirement
@@ -75,6 +76,8 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
         ),
     )
 
+    on_finish_job = JobSpecField()
+
     def validate_callback_url(self, value: str) -> str:
         if value:
             try:
@@ -135,6 +138,7 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
             ],
             "publish": d["publish"],
             "callback_url": d["callback_url"],
+            "on_finish_job": d.get("on_finish_job"),
             **owner,
         }
 
@@ -167,6 +171,11 @@ class CampaignSerializer(serializers.ModelSerializer):
     requirements = RequirementOutSerializer(many=True, read_only=True)
     gold_hits = serializers.SerializerMethodField()
     callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
+    on_finish_job = serializers.JSONField(
+        read_only=True,
+        allow_null=True,
+        help_text='The robot job made for you when the campaign finishes, or null.',
+    )
     # Plain text, not an enum: "status" enums of other apps would collide in the schema.
     status = serializers.CharField(
         read_only=True, help_text="draft | published | paused | finished"
@@ -187,6 +196,7 @@ class CampaignSerializer(serializers.ModelSerializer):
             "auto_approval_delay_seconds",
             "config",
             "callback_url",
+            "on_finish_job",
             "status",
             "requirements",
             "progress",

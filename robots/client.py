@@ -11,6 +11,8 @@ another machine would do it::
                                   image_id=image["id"])
     label = robot.wait_for_label(request["id"], timeout=600)
 
+    request = robot.request_label(..., on_accept_job={"kind": "sort_bottle",
+                                                      "payload": {"bottle": "b3"}})
     job = robot.claim_job()               # the oldest pending robot job, under a lease
     if job is not None:
         robot.report_progress(job, {"placed": 3, "of": 12})
@@ -146,8 +148,15 @@ class Client:
         min_matches: int | None = None,
         accept_confidence: float | None = None,
         callback_url: str | None = None,
+        on_accept_job: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
-        """Ask people which attribute of ``attribute_group`` the box shows."""
+        """Ask people which attribute of ``attribute_group`` the box shows.
+
+        ``on_accept_job`` (``{"kind": "sort_bottle", "payload": {...}}``) makes the
+        platform create that robot job for you once the label is accepted; its payload
+        then also holds ``"label": {"id", "attribute", "confidence", ...}``, so
+        :meth:`claim_jobs` is all the robot needs to act on the answer.
+        """
         if (image_id is None) == (image is None):
             raise ValueError("give exactly one of image_id or image")
         fields: dict[str, Any] = {"attribute_group": attribute_group, "bbox": list(bbox)}
@@ -156,6 +165,7 @@ class Client:
             "min_matches": min_matches,
             "accept_confidence": accept_confidence,
             "callback_url": callback_url,
+            "on_accept_job": dict(on_accept_job) if on_accept_job is not None else None,
         }
         fields.update({k: v for k, v in optional.items() if v is not None})
         if image_id is not None:
@@ -168,6 +178,8 @@ class Client:
             for key, value in fields.items()
             if key != "hints"
         }
+        if "on_accept_job" in form:  # a form field carries the object as JSON text
+            form["on_accept_job"] = json.dumps(form["on_accept_job"])
         form_items: list[tuple[str, Any]] = list(form.items())
         form_items += [("hints", hint) for hint in fields.get("hints", [])]
         result = self._with_file("POST", "/api/v1/label-requests/", "image", image, data=form_items)
@@ -204,7 +216,9 @@ class Client:
     # -- HIT campaigns -----------------------------------------------------------------
     def create_campaign(self, **campaign: Any) -> dict[str, Any]:
         """Create a campaign: kind, title, reward, assignments_per_hit, durations in
-        seconds, config and payloads (see the API docs); ``publish=True`` starts it."""
+        seconds, config and payloads (see the API docs); ``publish=True`` starts it;
+        ``on_finish_job={"kind": ..., "payload": {...}}`` makes the platform create that
+        robot job for you when the campaign finishes."""
         result: dict[str, Any] = self.request("POST", "/api/v1/campaigns/", json=campaign)
         return result
 

@@ -160,6 +160,7 @@ class LabelRequestViewSet(
                 min_matches=data.get("min_matches"),
                 accept_confidence=data.get("accept_confidence"),
                 callback_url=data.get("callback_url", ""),
+                on_accept_job=data.get("on_accept_job"),
             )
         except DjangoValidationError as exc:
             raise _drf_validation(exc) from exc

@@ -1,11 +1,24 @@
-"""What the label system tells robot clients: the ``label.accepted`` webhook.
+"""What the label system tells robot clients when a label is accepted: the
+``label.accepted`` webhook and the robot job of the request's ``on_accept_job``.
 
-The delivery is created by ``match_record`` inside its transaction, with the label
-locked, so it exists exactly when the acceptance does (see ``crowdplatform.webhooks``).
+:func:`on_accepted` is called by ``match_record`` and ``matches_record`` inside their
+transaction, with the label locked (once per acceptance):
+
+* the webhook delivery is created there, so it exists exactly when the acceptance does
+  (see ``crowdplatform.webhooks``);
+* the robot job is dispatched after the commit by enqueuing ``jobs.create`` by name (the
+  labels may not import ``robots.jobs``), keyed ``label:<id>:accepted`` so a trigger that
+  fires twice makes one job. It costs no query in the transaction: everything the job
+  needs is on the label row the caller already holds.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+from django.db import transaction
+
+from crowdplatform.celery import app as celery_app
 from crowdplatform.core import http
 from crowdplatform.labels.models import Label
 from crowdplatform.webhooks.models import WebhookDelivery
@@ -59,3 +72,48 @@ def delivery_for_acceptance(*, label: Label) -> WebhookDelivery | None:
         url=label.callback_url,
         data={"label": label_result(label)},
     )
+
+
+def job_key(label: Label | int) -> str:
+    """The idempotency key of the job a label's acceptance dispatches."""
+    return f"{label_subject(label)}:accepted"
+
+
+def job_for_acceptance(*, label: Label) -> dict[str, Any] | None:
+    """Enqueue (after the commit) the ``jobs.create`` of the label's ``on_accept_job``;
+    returns the task's arguments, or None when the request asked for no job.
+
+    The job's payload is the request's payload plus ``"label": {"id", "attribute",
+    "confidence", "matches", "bbox", "image_id"}`` as accepted.
+    """
+    spec = label.on_accept_job
+    if not spec or not label.owner_id:
+        return None
+    payload = dict(spec.get("payload") or {})
+    payload["label"] = {
+        "id": label.pk,
+        "attribute": label.attribute.name if label.attribute_id else None,
+        "confidence": label.confidence,
+        "matches": label.matches,
+        "bbox": label.bbox,
+        "image_id": label.image_id,
+    }
+    arguments = {
+        "client_id": label.owner_id,
+        "kind": spec["kind"],
+        "key": job_key(label),
+        "payload": payload,
+        "source": label_subject(label),
+    }
+
+    def enqueue() -> None:
+        celery_app.signature("jobs.create").delay(**arguments)
+
+    transaction.on_commit(enqueue)
+    return arguments
+
+
+def on_accepted(*, label: Label) -> None:
+    """Everything an acceptance tells the robot: the webhook and the job."""
+    delivery_for_acceptance(label=label)
+    job_for_acceptance(label=label)

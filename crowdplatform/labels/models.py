@@ -174,6 +174,14 @@ class Label(models.Model):
         help_text="Empty for platform ground truth.",
     )
     callback_url = models.URLField(max_length=500, blank=True)
+    on_accept_job = models.JSONField(
+        null=True,
+        blank=True,
+        help_text=(
+            'A robot job for the owner once the label is accepted: {"kind", "payload"} '
+            "(crowdplatform.core.jobspec); empty for none."
+        ),
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     updated_at = models.DateTimeField(auto_now=True)
     accepted_at = models.DateTimeField(null=True, blank=True)

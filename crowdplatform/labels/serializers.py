@@ -22,6 +22,7 @@ from drf_spectacular.utils import extend_schema_field
 from rest_framework import serializers
 
 from crowdplatform.core.api import RejectUnknownFields
+from crowdplatform.core.jobspec import JobSpecField
 from crowdplatform.labels import selectors
 from crowdplatform.labels.events import CallbackUrlRejected, callback_url_check
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label
@@ -252,6 +253,7 @@ class LabelRequestCreateSerializer(RejectUnknownFields, _ImageChoiceMixin):
         max_value=Decimal("1"),
     )
     callback_url = serializers.URLField(required=False, allow_blank=True, max_length=500)
+    on_accept_job = JobSpecField()
 
     def validate_callback_url(self, value: str) -> str:
         if value:
@@ -313,6 +315,11 @@ class LabelRequestSerializer(serializers.ModelSerializer):
     wilson_95 = serializers.SerializerMethodField()
     eta_seconds = serializers.SerializerMethodField()
     callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
+    on_accept_job = serializers.JSONField(
+        read_only=True,
+        allow_null=True,
+        help_text='The robot job made for you on acceptance ({"kind", "payload"}), or null.',
+    )
     accept_confidence = serializers.DecimalField(
         max_digits=5, decimal_places=4, coerce_to_string=False, read_only=True
     )
@@ -336,6 +343,7 @@ class LabelRequestSerializer(serializers.ModelSerializer):
             "min_matches",
             "accept_confidence",
             "callback_url",
+            "on_accept_job",
             "created_at",
             "accepted_at",
             "withdrawn_at",

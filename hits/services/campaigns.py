@@ -17,12 +17,13 @@ from typing import Any
 
 from django.core.exceptions import ValidationError
 from django.db import transaction
-from django.db.models import F, Value
+from django.db.models import F, Q, Value
 from django.db.models.functions import Coalesce
 from django.utils import timezone
 
 from crowdplatform.core import http
 from crowdplatform.core.errors import Conflict, InvalidInput
+from crowdplatform.core.jobspec import job_spec_check
 from hits import events
 from hits.kinds import KindValidationError, get_kind
 from hits.models import (
@@ -367,13 +368,16 @@ def campaign_create(
     publish: bool = False,
     republish_rejected: bool = False,
     callback_url: str = "",
+    on_finish_job: dict[str, Any] | None = None,
     **quality: Any,
 ) -> Campaign:
     """Create a campaign with its HITs, validated by the kind; nothing is stored on error.
 
     ``callback_url`` (robot clients' campaigns): where ``assignment.submitted`` and
     ``campaign.finished`` are POSTed; refused (``InvalidInput`` naming ``callback_url``)
-    when it is not http(s) or points at a private host. ``quality`` takes the fields of
+    when it is not http(s) or points at a private host. ``on_finish_job`` (robot
+    clients' campaigns): a robot job ``{"kind", "payload"}`` created for the owner when
+    the campaign finishes (:mod:`crowdplatform.core.jobspec`). ``quality`` takes the fields of
     :data:`hits.models.QUALITY_FIELDS` (gold share and feedback, the spam rule, dynamic
     overlap); the model's defaults apply to the others.
     """
@@ -388,6 +392,9 @@ def campaign_create(
             http.url_check(callback_url, field="callback_url")
         except http.UrlRejected as exc:
             raise InvalidInput(str(exc), field="callback_url") from None
+    job_spec = job_spec_check(on_finish_job, field="on_finish_job")
+    if job_spec is not None and owner_client is None:
+        raise InvalidInput("Only a robot client's campaign dispatches a job.", field="on_finish_job")
     cleaned_config = kind_config_clean(kind_name=kind, config=config)
     cleaned_items = hit_items_clean(
         kind_name=kind,
@@ -411,6 +418,7 @@ def campaign_create(
         owner_client=owner_client,
         republish_rejected=republish_rejected,
         callback_url=callback_url,
+        on_finish_job=job_spec,
         **quality,
     )
     HIT.objects.bulk_create(
@@ -482,7 +490,7 @@ def campaign_finish(*, campaign: Campaign) -> bool:
     )
     if updated != 1:
         return False
-    events.delivery_for_finish(campaign=Campaign.objects.get(pk=campaign.pk))
+    events.on_finished(campaign=Campaign.objects.get(pk=campaign.pk))
     return True
 
 
@@ -507,8 +515,8 @@ def campaigns_finish_expired(*, now=None, batch: int = 500) -> int:
             finished += Campaign.objects.filter(pk__in=ids, status__in=open_statuses).update(
                 status=Campaign.Status.FINISHED
             )
-            told = Campaign.objects.filter(pk__in=ids, owner_client__isnull=False).exclude(
-                callback_url=""
+            told = Campaign.objects.filter(pk__in=ids, owner_client__isnull=False).filter(
+                ~Q(callback_url="") | Q(on_finish_job__isnull=False)
             )
             for campaign in told.select_related("owner_client"):
-                events.delivery_for_finish(campaign=campaign)
+                events.on_finished(campaign=campaign)

@@ -17,7 +17,8 @@ from django.db import IntegrityError, transaction
 from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient
-from crowdplatform.core.errors import Conflict, Forbidden
+from crowdplatform.core.errors import Conflict, Forbidden, InvalidInput
+from crowdplatform.core.jobspec import job_spec_check
 from crowdplatform.labels.events import CallbackUrlRejected, callback_url_check
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label, name_validator
 from crowdplatform.media.images import ImageRejected, VerifiedImage
@@ -239,13 +240,16 @@ def label_request_create(
     min_matches: int | None = None,
     accept_confidence: Decimal | float | str | None = None,
     callback_url: str = "",
+    on_accept_job: dict | None = None,
 ) -> Label:
     """A robot client asks the crowd which attribute of ``group`` the box shows.
 
     Either ``image`` (one the client uploaded) or ``upload`` (new bytes). ``hints`` are
     permissible attributes: matches to other attributes are not counted, and games
     only show the request next to at least one of them. Thresholds default to the
-    group's.
+    group's. ``on_accept_job`` (``{"kind", "payload"}``, see
+    :mod:`crowdplatform.core.jobspec`) is a robot job created for ``client`` when the
+    label is accepted.
     """
     if not _visible_to(group, client):
         raise _invalid("attribute_group", "Unknown attribute group.")
@@ -258,6 +262,10 @@ def label_request_create(
             callback_url_check(callback_url)
         except CallbackUrlRejected as exc:
             raise _invalid("callback_url", str(exc)) from exc
+    try:
+        job_spec = job_spec_check(on_accept_job, field="on_accept_job")
+    except InvalidInput as exc:
+        raise _invalid("on_accept_job", exc.detail) from exc
     stored, box = _image_and_box(client=client, image=image, upload=upload, bbox=bbox)
     label = Label.objects.create(
         image=stored,
@@ -271,6 +279,7 @@ def label_request_create(
         accept_confidence=accept,
         owner=client,
         callback_url=callback_url,
+        on_accept_job=job_spec,
     )
     if hint_attributes:
         label.hints.set(hint_attributes)

@@ -15,7 +15,8 @@
    accept_confidence``, both inclusive and compared exactly
    (:func:`crowdplatform.quality.majority.acceptance`; a tie for first place is never
    accepted), sets ``accepted_at`` and creates the one ``label.accepted`` webhook
-   delivery, sent by Celery after the commit.
+   delivery, sent by Celery after the commit, and the robot job of the request's
+   ``on_accept_job`` (:func:`crowdplatform.labels.events.on_accepted`).
 
 Matches are counted only while the label is an open request: for an accepted,
 withdrawn or ground-truth label nothing is stored (reason ``closed``). A match to an
@@ -55,7 +56,7 @@ from django.db import IntegrityError, connections, router, transaction
 from django.db.models import F
 from django.utils import timezone
 
-from crowdplatform.labels.events import delivery_for_acceptance
+from crowdplatform.labels.events import on_accepted
 from crowdplatform.labels.models import Attribute, Label, LabelAttributeCount, Match
 from crowdplatform.quality.majority import acceptance, majority
 
@@ -199,7 +200,7 @@ def match_record(
         fields += ["status", "accepted_at"]
     locked.save(update_fields=fields)
     if accepted:
-        delivery_for_acceptance(label=locked)
+        on_accepted(label=locked)
     return MatchOutcome(True, RECORDED, locked, match, accepted)
 
 
@@ -658,6 +659,6 @@ def matches_record(
             _counts_add(bumps)
         for label_id in outcome.accepted:
             label = Label.objects.select_related("owner", "group", "attribute").get(pk=label_id)
-            delivery_for_acceptance(label=label)
+            on_accepted(label=label)
     outcome.outcomes = [ClaimOutcome(c, r) for c, r in zip(claims, reasons, strict=True)]
     return outcome
