@@ -165,10 +165,15 @@ class Crowd:
                 self._stop.wait(0.02)
 
     def stop(self) -> None:
+        """Stop playing and close every player's connections (no keep-alive request
+        thread is left waiting on the server)."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=30)
             self._thread = None
+        for member in self.members:
+            if member.web is not None:
+                member.web.http.close()
 
     def stats(self) -> dict[str, Any]:
         tallies = [asdict(m.tally) for m in self.members]

@@ -204,6 +204,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
                 ok=record.landed_in is not None,
             )
     withdrawn = inbox.withdraw_open()
+    robot.session.close()
     say("bottles: done", 1.0)
 
     asked = [r for r in asked_report.records if r.asked_at is not None]

@@ -204,6 +204,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
                 ok=outcome.outcome == "lifted",
             )
     withdrawn = inbox.withdraw_open()
+    robot.session.close()
     scene.close()
     say("glove: done", 1.0)
 
