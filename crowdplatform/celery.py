@@ -50,6 +50,10 @@ def beat_schedule() -> dict[str, dict]:
             "task": "jobs.requeue_expired",
             "schedule": float(settings.ROBOT_JOB_SWEEP_SECONDS),
         },
+        "jobs: create the jobs of triggers whose enqueue was lost": {
+            "task": "jobs.dispatch_fired",
+            "schedule": float(settings.ROBOT_JOB_SWEEP_SECONDS),
+        },
     }
 
 

@@ -17,6 +17,12 @@ class HitsConfig(AppConfig):
         from .kinds import kind_choices
 
         kind_choices()
+        # the sweep jobs.dispatch_fired recovers a lost enqueue of an on_finish_job
+        from crowdplatform.core.jobspec import register_trigger_source
+
+        from .events import finished_triggers
+
+        register_trigger_source("hits.finished", finished_triggers)
 
     def profile_section(self, user):
         """The worker's record on the profile page: approval rate, approved HITs, earnings."""

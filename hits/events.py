@@ -22,11 +22,13 @@ twice (or the finish of a campaign and the beat sweep racing) makes one job.
 
 from __future__ import annotations
 
+from datetime import datetime, timedelta
 from typing import Any
 
 from django.db import transaction
 
 from crowdplatform.celery import app as celery_app
+from crowdplatform.core.jobspec import JobTrigger
 from crowdplatform.webhooks.models import WebhookDelivery
 from crowdplatform.webhooks.services import delivery_create
 
@@ -106,24 +108,46 @@ def job_key(campaign: Campaign | int) -> str:
     return f"{campaign_subject(campaign)}:finished"
 
 
-def job_for_finish(*, campaign: Campaign) -> dict[str, Any] | None:
-    """Enqueue (after the commit) the ``jobs.create`` of the campaign's ``on_finish_job``;
-    returns the task's arguments, or None when none was asked for. The payload is the
-    spec's plus ``"campaign": {"id", "title", "kind"}``."""
+def finish_trigger(campaign: Campaign) -> JobTrigger | None:
+    """The job the campaign's finish asks for (None: no ``on_finish_job``). The payload
+    is the spec's plus ``"campaign": {"id", "title", "kind"}``."""
     spec = campaign.on_finish_job
     if not spec or not campaign.owner_client_id:
         return None
     payload = dict(spec.get("payload") or {})
     payload["campaign"] = {"id": campaign.pk, "title": campaign.title, "kind": campaign.kind}
-    arguments = {
-        "client_id": campaign.owner_client_id,
-        "kind": spec["kind"],
-        "key": job_key(campaign),
-        "payload": payload,
-        "source": campaign_subject(campaign),
-    }
-    transaction.on_commit(lambda: celery_app.signature("jobs.create").delay(**arguments))
-    return arguments
+    return JobTrigger(
+        client_id=campaign.owner_client_id,
+        kind=spec["kind"],
+        key=job_key(campaign),
+        payload=payload,
+        source=campaign_subject(campaign),
+    )
+
+
+def job_for_finish(*, campaign: Campaign) -> JobTrigger | None:
+    """Enqueue, after the commit, the ``jobs.create`` of the campaign's ``on_finish_job``
+    (a failed enqueue is logged; ``jobs.dispatch_fired`` recovers it)."""
+    trigger = finish_trigger(campaign)
+    if trigger is None:
+        return None
+    kwargs = trigger.task_kwargs()
+    transaction.on_commit(
+        lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True
+    )
+    return trigger
+
+
+def finished_triggers(since: datetime) -> list[JobTrigger]:
+    """Every job asked for by a finished campaign (campaigns keep no finish time, so
+    ``since`` bounds their creation instead, less their lifetime of at most a year)."""
+    campaigns = Campaign.objects.filter(
+        status=Campaign.Status.FINISHED,
+        owner_client__isnull=False,
+        on_finish_job__isnull=False,
+        created_at__gte=since - timedelta(days=366),
+    ).order_by("-id")[:5000]
+    return [t for t in (finish_trigger(c) for c in campaigns) if t is not None]
 
 
 def on_finished(*, campaign: Campaign) -> None:

@@ -11,11 +11,22 @@ A job spec is a JSON object ``{"kind": <one of JOB_KINDS>, "payload": {...}}`` (
 optional, a JSON object of at most :data:`MAX_PAYLOAD_BYTES`). The platform adds what
 the trigger produced to the payload when it dispatches the job (``"label": {...}`` or
 ``"campaign": {...}``), so the robot can act without another request.
+
+The dispatch is at least once: the trigger enqueues ``jobs.create`` after its commit
+(the fast path), and because an enqueue can be lost (the broker down, a worker killed
+between the commit and the enqueue), each app also registers a *trigger source* here
+(:func:`register_trigger_source`, in its ``AppConfig.ready()``): a function listing the
+:class:`JobTrigger` s that fired since a given time. The beat task
+``jobs.dispatch_fired`` asks every source and creates the jobs whose key is missing
+(``robots.jobs.services.jobs_dispatch_fired``). The key makes both paths one job.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from datetime import datetime
 from typing import Any
 
 from drf_spectacular.utils import extend_schema_field
@@ -111,4 +122,45 @@ class JobSpecField(serializers.Field):
         return value
 
 
-__all__ = ["JOB_KINDS", "MAX_PAYLOAD_BYTES", "JobSpecField", "job_spec_check"]
+@dataclass(frozen=True)
+class JobTrigger:
+    """A job a trigger asks for: the arguments of ``jobs.create``."""
+
+    client_id: int
+    kind: str
+    key: str
+    payload: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    def task_kwargs(self) -> dict[str, Any]:
+        return {
+            "client_id": self.client_id,
+            "kind": self.kind,
+            "key": self.key,
+            "payload": self.payload,
+            "source": self.source,
+        }
+
+
+TriggerSource = Callable[[datetime], Iterable[JobTrigger]]
+_SOURCES: dict[str, TriggerSource] = {}
+
+
+def register_trigger_source(name: str, source: TriggerSource) -> None:
+    """Register (once per ``name``) a function listing the triggers fired since a time."""
+    _SOURCES[name] = source
+
+
+def trigger_sources() -> dict[str, TriggerSource]:
+    return dict(_SOURCES)
+
+
+__all__ = [
+    "JOB_KINDS",
+    "MAX_PAYLOAD_BYTES",
+    "JobSpecField",
+    "JobTrigger",
+    "job_spec_check",
+    "register_trigger_source",
+    "trigger_sources",
+]

@@ -14,12 +14,13 @@ transaction, with the label locked (once per acceptance):
 
 from __future__ import annotations
 
-from typing import Any
+from datetime import datetime
 
 from django.db import transaction
 
 from crowdplatform.celery import app as celery_app
 from crowdplatform.core import http
+from crowdplatform.core.jobspec import JobTrigger
 from crowdplatform.labels.models import Label
 from crowdplatform.webhooks.models import WebhookDelivery
 from crowdplatform.webhooks.services import delivery_create
@@ -79,11 +80,10 @@ def job_key(label: Label | int) -> str:
     return f"{label_subject(label)}:accepted"
 
 
-def job_for_acceptance(*, label: Label) -> dict[str, Any] | None:
-    """Enqueue (after the commit) the ``jobs.create`` of the label's ``on_accept_job``;
-    returns the task's arguments, or None when the request asked for no job.
+def acceptance_trigger(label: Label) -> JobTrigger | None:
+    """The job the label's acceptance asks for (None: no ``on_accept_job``).
 
-    The job's payload is the request's payload plus ``"label": {"id", "attribute",
+    Its payload is the request's payload plus ``"label": {"id", "attribute",
     "confidence", "matches", "bbox", "image_id"}`` as accepted.
     """
     spec = label.on_accept_job
@@ -98,19 +98,43 @@ def job_for_acceptance(*, label: Label) -> dict[str, Any] | None:
         "bbox": label.bbox,
         "image_id": label.image_id,
     }
-    arguments = {
-        "client_id": label.owner_id,
-        "kind": spec["kind"],
-        "key": job_key(label),
-        "payload": payload,
-        "source": label_subject(label),
-    }
+    return JobTrigger(
+        client_id=label.owner_id,
+        kind=spec["kind"],
+        key=job_key(label),
+        payload=payload,
+        source=label_subject(label),
+    )
 
-    def enqueue() -> None:
-        celery_app.signature("jobs.create").delay(**arguments)
 
-    transaction.on_commit(enqueue)
-    return arguments
+def job_for_acceptance(*, label: Label) -> JobTrigger | None:
+    """Enqueue, after the commit, the ``jobs.create`` of the label's ``on_accept_job``
+    (a failed enqueue is logged, never raised into the request that accepted the label:
+    the beat task ``jobs.dispatch_fired`` recovers it). Returns the trigger, or None."""
+    trigger = acceptance_trigger(label)
+    if trigger is None:
+        return None
+    kwargs = trigger.task_kwargs()
+    transaction.on_commit(
+        lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True
+    )
+    return trigger
+
+
+def accepted_triggers(since: datetime) -> list[JobTrigger]:
+    """Every job asked for by a label accepted since ``since`` (the trigger source the
+    sweep ``jobs.dispatch_fired`` reads)."""
+    labels = (
+        Label.objects.filter(
+            status=Label.Status.ACCEPTED,
+            accepted_at__gte=since,
+            on_accept_job__isnull=False,
+            owner__isnull=False,
+        )
+        .select_related("attribute")
+        .order_by("accepted_at", "id")[:5000]
+    )
+    return [t for t in (acceptance_trigger(label) for label in labels) if t is not None]
 
 
 def on_accepted(*, label: Label) -> None:

@@ -18,6 +18,9 @@ a request and nothing here does network I/O (the webhook is an outbox row).
   changes nothing; another one after the job finished is a :class:`RobotJobConflict`.
 * :func:`jobs_requeue_expired` -- (beat) jobs whose lease ran out go back to ``pending``,
   or to ``failed`` after ``ROBOT_JOB_MAX_ATTEMPTS`` claims.
+* :func:`jobs_dispatch_fired` -- (beat) the jobs asked for by triggers that fired (labels
+  accepted, campaigns finished: the sources registered in
+  :mod:`crowdplatform.core.jobspec`) and whose enqueue was lost are created now.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient, RobotToken
 from crowdplatform.core.errors import Conflict, InvalidInput, NotFound
+from crowdplatform.core.jobspec import trigger_sources
 from robots.jobs.events import delivery_for_creation
 from robots.jobs.models import RobotJob
 
@@ -43,6 +47,8 @@ S = RobotJob.Status
 MAX_JSON_BYTES = 64 * 1024
 #: Most jobs one claim may take.
 MAX_CLAIM = 20
+#: How far back :func:`jobs_dispatch_fired` looks for triggers that fired.
+TRIGGER_LOOKBACK = timedelta(days=1)
 
 
 class RobotJobNotFound(NotFound):
@@ -337,3 +343,36 @@ def jobs_requeue_expired(
         progress={},
     )
     return {"pending": pending, "failed": failed}
+
+
+def jobs_dispatch_fired(*, now: datetime | None = None, lookback: timedelta | None = None) -> int:
+    """Create the jobs of triggers fired in the last ``lookback`` (default
+    :data:`TRIGGER_LOOKBACK`) whose job does not exist yet (an enqueue after the commit
+    was lost). One query for the existing keys; returns how many jobs were created.
+    Triggers of robots that were deactivated meanwhile are skipped."""
+    now = now or timezone.now()
+    since = now - (lookback or TRIGGER_LOOKBACK)
+    triggers = [t for source in trigger_sources().values() for t in source(since)]
+    if not triggers:
+        return 0
+    existing = set(
+        RobotJob.objects.filter(key__in={t.key for t in triggers}).values_list("client_id", "key")
+    )
+    missing = [t for t in triggers if (t.client_id, t.key) not in existing]
+    clients = RobotClient.objects.filter(
+        pk__in={t.client_id for t in missing}, is_active=True
+    ).in_bulk()
+    created = 0
+    for trigger in missing:
+        client = clients.get(trigger.client_id)
+        if client is None:
+            continue
+        _, made = job_create(
+            client=client,
+            kind=trigger.kind,
+            key=trigger.key,
+            payload=trigger.payload,
+            source=trigger.source,
+        )
+        created += made
+    return created

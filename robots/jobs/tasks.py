@@ -10,6 +10,8 @@
           payload={...}, source=f"label:{label.pk}")
 
   The key makes it idempotent: a retried or repeated trigger makes one job.
+* ``jobs.dispatch_fired`` -- periodic (``ROBOT_JOB_SWEEP_SECONDS``): the jobs of triggers
+  whose ``jobs.create`` enqueue was lost (see ``crowdplatform.core.jobspec``).
 
 Both are status-checked or keyed writes, so running one twice changes nothing.
 """
@@ -22,7 +24,7 @@ from celery import shared_task
 from django.db import DatabaseError, OperationalError
 
 from crowdplatform.accounts.models import RobotClient
-from robots.jobs.services import job_create, jobs_requeue_expired
+from robots.jobs.services import job_create, jobs_dispatch_fired, jobs_requeue_expired
 
 TRANSIENT = (OperationalError, DatabaseError)
 
@@ -69,3 +71,18 @@ def create(
         return None
     job, _ = job_create(client=client, kind=kind, key=key, payload=payload, source=source)
     return job.pk
+
+
+@shared_task(
+    name="jobs.dispatch_fired",
+    bind=True,
+    acks_late=True,
+    autoretry_for=TRANSIENT,
+    retry_backoff=True,
+    max_retries=3,
+    time_limit=120,
+    soft_time_limit=100,
+    ignore_result=True,
+)
+def dispatch_fired(self) -> int:
+    return jobs_dispatch_fired()

@@ -29,7 +29,7 @@ from PIL import Image as PILImage
 
 from robots.client import Client, CrowdPlatformError
 from robots.sim.crowd import Fact, RingPlan, World
-from robots.sim.crowd_http import CrowdConfig, Member
+from robots.sim.crowd_http import CrowdConfig, Member, Web
 
 Progress = Callable[[str, "float | None"], None]
 
@@ -68,11 +68,31 @@ class LockedWorld(World):
             return super().recognise(pixels)
 
 
+class Player(Member):
+    """A simulated player that logs in to a prepared account when it has one (the
+    platform allows ``SIGNUP_LIMIT_PER_HOUR`` sign-ups per address, and a returning
+    player keeps its level) and signs up through the form otherwise."""
+
+    login: dict[str, str] | None = None
+
+    def sign_up(self) -> bool:
+        if self.login is None or self.accounts:
+            return super().sign_up()
+        web = Web(self.base_url)
+        if not web.login(self.login["username"], self.login["password"]):
+            self.refused_signups += 1
+            return super().sign_up()
+        self.web, self.accounts = web, self.accounts + 1
+        return True
+
+
 class Crowd:
     """``players`` honest simulated players of ``group`` (see the module docstring).
 
     ``burst`` and ``actions_per_second`` must be the server's ``TILEGAME_ACTION_BURST``
     and ``TILEGAME_ACTIONS_PER_SECOND``: the players never play faster than it allows.
+    ``logins`` (``[{"username", "password"}, ...]``, e.g. ``ctx.accounts["players"]``)
+    are accounts the players log in to, in order; players beyond them sign up.
     """
 
     def __init__(
@@ -86,6 +106,7 @@ class Crowd:
         accuracy: float = 0.95,
         burst: int = 40,
         actions_per_second: float = 3.0,
+        logins: Sequence[Mapping[str, str]] = (),
         progress: Progress | None = None,
     ) -> None:
         self.config = CrowdConfig(
@@ -98,8 +119,9 @@ class Crowd:
         )
         self.tag = f"scn{secrets.token_hex(3)}"
         ring = RingPlan(0.0, seed)
-        self.members = [
-            Member(
+        self.members: list[Player] = []
+        for i in range(players):
+            member = Player(
                 "honest",
                 i,
                 base_url=base_url,
@@ -109,8 +131,9 @@ class Crowd:
                 tag=self.tag,
                 ring=ring,
             )
-            for i in range(players)
-        ]
+            if i < len(logins):
+                member.login = dict(logins[i])
+            self.members.append(member)
         self.progress = progress or (lambda message, fraction=None: None)
         self.errors: list[str] = []
         self.warm_up_seconds = 0.0
@@ -186,6 +209,8 @@ class Crowd:
             "players": len(self.members),
             "trained": sum(m.trained for m in self.members),
             "warm_up_s": round(self.warm_up_seconds, 2),
+            "logged_in": sum(m.login is not None and m.refused_signups == 0 for m in self.members),
+            "signups_refused": sum(m.refused_signups for m in self.members),
             "errors": self.errors[:5],
             **total,
         }
@@ -249,12 +274,14 @@ class JobInbox:
         payload = self.describe()
         if self.before_ask is not None:
             self.before_ask(image_png, box)
-        created = self.client.request_label(
-            attribute_group=self.group,
-            bbox=list(box),
-            image=_named(image_png),
-            on_accept_job={"kind": self.kind, "payload": payload},
-            **self.request_options,
+        created = unavailable_retried(
+            lambda: self.client.request_label(
+                attribute_group=self.group,
+                bbox=list(box),
+                image=_named(image_png),
+                on_accept_job={"kind": self.kind, "payload": payload},
+                **self.request_options,
+            )
         )
         label_id = int(created["id"])
         self.asked_at[label_id] = time.monotonic()
@@ -272,7 +299,11 @@ class JobInbox:
     def claim(self) -> int:
         """Claim every pending job of :attr:`kind`; returns how many came."""
         self._last_claim = time.monotonic()
-        jobs = self.client.claim_jobs(limit=20, kinds=[self.kind], lease_seconds=self.lease_seconds)
+        jobs = unavailable_retried(
+            lambda: self.client.claim_jobs(
+                limit=20, kinds=[self.kind], lease_seconds=self.lease_seconds
+            )
+        )
         self.claims += 1
         for job in jobs:
             label = (job.get("payload") or {}).get("label") or {}
@@ -290,7 +321,8 @@ class JobInbox:
         """Report what the robot did with the answer of ``ticket`` as its job's outcome."""
         job = self.jobs.get(ticket)
         if job is not None:
-            self.client.report_outcome(job, "done" if ok else "failed", dict(outcome))
+            status = "done" if ok else "failed"
+            unavailable_retried(lambda: self.client.report_outcome(job, status, dict(outcome)))
 
     def withdraw_open(self) -> int:
         """Withdraw the requests that got no answer (the robot guessed them meanwhile)."""
@@ -310,10 +342,29 @@ class JobInbox:
         return [self.answered_at[i] - self.asked_at[i] for i in self.answered_at]
 
 
+def unavailable_retried(call: Callable[[], Any], attempts: int = 6) -> Any:
+    """``call()``, again after a short pause while the platform answers 503 (its
+    database briefly unavailable: nothing was stored, so the call is safe to repeat)."""
+    for attempt in range(attempts):
+        try:
+            return call()
+        except CrowdPlatformError as exc:
+            if exc.status != 503 or attempt == attempts - 1:
+                raise
+            wait = exc.payload.get("retry_after", 1) if isinstance(exc.payload, dict) else 1
+            time.sleep(min(float(wait), 2.0))
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 def _named(data: bytes) -> io.BytesIO:
     upload = io.BytesIO(data)
     upload.name = "robot-view.png"
     return upload
+
+
+def player_logins(accounts: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The prepared player accounts the command put in ``ctx.accounts["players"]``."""
+    return [dict(a) for a in accounts.get("players") or []]
 
 
 def game_pace(accounts: Mapping[str, Any]) -> tuple[int, float]:

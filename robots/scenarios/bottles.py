@@ -34,6 +34,7 @@ from robots.scenarios._crowd import (
     LockedWorld,
     decode_png,
     game_pace,
+    player_logins,
     plt_or_none,
     save_png,
     tile_like,
@@ -133,6 +134,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
         seed=ctx.seed,
         burst=burst,
         actions_per_second=rate,
+        logins=player_logins(ctx.accounts),
         progress=say,
     )
     crowd.warm_up(max_seconds=60.0 if ctx.quick else 180.0)

@@ -35,6 +35,7 @@ from robots.scenarios._crowd import (
     LockedWorld,
     decode_png,
     game_pace,
+    player_logins,
     plt_or_none,
     save_png,
     tile_like,
@@ -140,6 +141,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
         seed=ctx.seed,
         burst=burst,
         actions_per_second=rate,
+        logins=player_logins(ctx.accounts),
         progress=say,
     )
     crowd.warm_up(max_seconds=60.0 if ctx.quick else 180.0)

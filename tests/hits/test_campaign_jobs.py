@@ -86,3 +86,14 @@ def test_a_bad_on_finish_job_is_a_400_naming_it(robot_api, spec):
     assert response.status_code == 400
     assert list(response.json()) == ["on_finish_job"]
     assert not Campaign.objects.exists()
+
+
+def test_a_lost_enqueue_is_recovered_by_the_sweep_once(robot, robot_api):
+    from robots.jobs.services import jobs_dispatch_fired
+
+    campaign = create(robot_api, on_finish_job=BUILD)
+    assert campaign_finish(campaign=campaign)  # on_commit callbacks do not run here
+    assert not RobotJob.objects.exists()
+    assert jobs_dispatch_fired() == 1
+    assert jobs_dispatch_fired() == 0
+    assert RobotJob.objects.get().key == f"campaign:{campaign.pk}:finished"

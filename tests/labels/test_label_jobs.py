@@ -175,3 +175,19 @@ def test_another_robots_token_sees_no_on_accept_job_of_mine(robot, group):
     api = APIClient()
     api.credentials(HTTP_AUTHORIZATION=f"Token {other}")
     assert api.get(f"/api/v1/label-requests/{label.pk}/").status_code == 404
+
+
+def test_a_lost_enqueue_is_recovered_by_the_sweep_once(robot, group):
+    from robots.jobs.services import jobs_dispatch_fired
+
+    client, _ = robot
+    label = label_request(client, group, min_matches=1, on_accept_job=SORT)
+    old = label_request(client, group, min_matches=1, on_accept_job=SORT)
+    accept(label)  # the on_commit enqueue never runs here: as if the broker were down
+    accept(old)
+    Label.objects.filter(pk=old.pk).update(accepted_at=label.created_at.replace(year=2000))
+    assert not RobotJob.objects.exists()
+    assert jobs_dispatch_fired() == 1  # the one accepted within the look-back
+    assert jobs_dispatch_fired() == 0
+    job = RobotJob.objects.get()
+    assert job.key == f"label:{label.pk}:accepted" and job.payload["label"]["attribute"] == "hard"

@@ -8,13 +8,17 @@ only. This command prepares the platform for it and runs it:
 2. the scenario's robot client ``scenario-<name>`` (verified, owned by the demo
    requester; created once) with a fresh token; a signed-in person acting for the robot
    (``scenario-user``, password :data:`USER_PASSWORD`) for scenarios with a user page;
+   ``--players`` accounts ``scenario-player-<i>`` the simulated players log in to;
 3. the platform attribute groups the module declares in ``platform_groups(seed)`` (if
    it has one), with their ground truth, created once;
 4. unless ``--base-url`` is given, an in-process threaded HTTP server on a free
    127.0.0.1 port serving this database; Celery tasks then run eagerly in this process
-   (the trigger's ``jobs.create`` included), whatever ``REDIS_URL`` says. The beat-only
-   tasks (lease requeue, webhook sweep, c_m estimate, campaign expiry) do not run: the
-   scenarios finish well inside every lease and need none of them;
+   (the trigger's ``jobs.create`` included), whatever ``REDIS_URL`` says. Of the beat
+   tasks one matters here and runs every :data:`BEAT_SECONDS` in a thread:
+   ``jobs.dispatch_fired``, which creates the job of an acceptance whose eager
+   ``jobs.create`` failed (SQLite answers "database is locked" under the players'
+   concurrent writes). The others (lease requeue, webhook sweep, c_m estimate, campaign
+   expiry) do not run: the scenarios finish well inside every lease and need none;
 5. runs ``module.run(ctx)`` with a line of progress, and writes its report as
    ``var/scenarios/<name>/report.json`` next to the PNG plots and frames it wrote.
 
@@ -29,6 +33,7 @@ import io
 import json
 import logging
 import sys
+import threading
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,7 +44,7 @@ from django.conf import settings
 from django.contrib.auth import get_user_model
 from django.core.management import call_command
 from django.core.management.base import BaseCommand, CommandError
-from django.db import transaction
+from django.db import connections, transaction
 
 from crowdplatform.accounts.models import RobotClient, WorkerProfile
 from crowdplatform.accounts.services import robot_client_create, robot_token_issue
@@ -50,9 +55,12 @@ from crowdplatform.media.services import image_store
 from robots.learning.management.commands.simulate_crowd import serve_in_process
 from robots.scenarios.base import ScenarioContext, registry
 
+BEAT_SECONDS = 2.0
 USER_NAME = "scenario-user"
 #: Demo-only password of the person acting for a scenario's robot (like load_demo's).
 USER_PASSWORD = "scenario-user-2026"  # noqa: S105
+#: Demo-only password of the simulated players' accounts ``scenario-player-<i>``.
+PLAYER_PASSWORD = "scenario-player-2026"  # noqa: S105
 
 
 def scenario_robot(name: str) -> tuple[RobotClient, str]:
@@ -77,6 +85,22 @@ def scenario_user() -> dict[str, str]:
     return {"username": USER_NAME, "password": USER_PASSWORD}
 
 
+def scenario_players(n: int) -> list[dict[str, str]]:
+    """``n`` player accounts the simulated players log in to (made once: the platform
+    allows only ``SIGNUP_LIMIT_PER_HOUR`` sign-ups per address, and a returning player
+    keeps the level it reached, so later runs skip the training levels)."""
+    logins = []
+    for i in range(n):
+        name = f"scenario-player-{i}"
+        user, created = get_user_model().objects.get_or_create(username=name)
+        if created:
+            user.set_password(PLAYER_PASSWORD)
+            user.save(update_fields=["password"])
+            WorkerProfile.objects.get_or_create(user=user, defaults={"display_name": name})
+        logins.append({"username": name, "password": PLAYER_PASSWORD})
+    return logins
+
+
 @transaction.atomic
 def platform_group_ensure(name: str, spec: dict[str, Any]) -> AttributeGroup:
     """A platform group with its ground truth ``[(attribute, png, bbox), ...]``, once."""
@@ -96,8 +120,11 @@ def platform_group_ensure(name: str, spec: dict[str, Any]) -> AttributeGroup:
     return group
 
 
-def prepare(name: str, module: Any, *, seed: int = 0) -> tuple[str, dict[str, Any]]:
-    """Demo data, the robot, the user and the scenario's groups; returns (token, accounts)."""
+def prepare(
+    name: str, module: Any, *, seed: int = 0, players: int = 0
+) -> tuple[str, dict[str, Any]]:
+    """Demo data, the robot, the user, the players' accounts and the scenario's groups;
+    returns (token, accounts)."""
     call_command("load_demo", stdout=io.StringIO())
     _, token = scenario_robot(name)
     groups: dict[str, int] = {}
@@ -108,6 +135,7 @@ def prepare(name: str, module: Any, *, seed: int = 0) -> tuple[str, dict[str, An
     accounts = {
         "user": scenario_user(),
         "requester": {"username": "requester", "password": "requester-demo-2026"},
+        "players": scenario_players(players),
         "attribute_groups": groups,
         "game": {
             "burst": int(settings.TILEGAME_ACTION_BURST),
@@ -128,6 +156,25 @@ def reachable(base_url: str) -> None:
         ) from None
     if response.status_code >= 500:
         raise CommandError(f"The platform at {base_url} answered /healthz with {response.status_code}.")
+
+
+def start_beat(period: float = BEAT_SECONDS) -> threading.Event:
+    """Run ``jobs.dispatch_fired`` every ``period`` seconds in a thread until the event is
+    set (the in-process stand-in for Celery beat)."""
+    stop = threading.Event()
+
+    def beat() -> None:
+        try:
+            while not stop.wait(period):
+                try:
+                    celery_app.signature("jobs.dispatch_fired").apply()
+                except Exception:  # noqa: BLE001 (the next beat tries again)
+                    logging.getLogger(__name__).warning("jobs.dispatch_fired failed", exc_info=True)
+        finally:
+            connections.close_all()
+
+    threading.Thread(target=beat, name="scenario-beat", daemon=True).start()
+    return stop
 
 
 class Command(BaseCommand):
@@ -172,22 +219,26 @@ class Command(BaseCommand):
             reachable(base_url)
         module = scenarios[name]
         logging.getLogger("axes").setLevel(logging.WARNING)
-        token, accounts = prepare(name, module, seed=options["seed"])
+        defaults = ScenarioContext(base_url="", robot_token="", out_dir=Path("."))
+        players = defaults.players if options["players"] is None else options["players"]
+        workers = defaults.workers if options["workers"] is None else options["workers"]
+        token, accounts = prepare(name, module, seed=options["seed"], players=players)
         out_dir = Path(options["out"]) if options["out"] else settings.VAR_DIR / "scenarios" / name
         out_dir.mkdir(parents=True, exist_ok=True)
         stop = None
+        beat: threading.Event | None = None
         eager = celery_app.conf.task_always_eager
         if not base_url:
             celery_app.conf.task_always_eager = True  # jobs.create runs here, after commit
             base_url, stop = serve_in_process()
-        defaults = ScenarioContext(base_url="", robot_token="", out_dir=out_dir)
+            beat = start_beat()
         ctx = ScenarioContext(
             base_url=base_url,
             robot_token=token,
             out_dir=out_dir,
             seed=options["seed"],
-            players=defaults.players if options["players"] is None else options["players"],
-            workers=defaults.workers if options["workers"] is None else options["workers"],
+            players=players,
+            workers=workers,
             quick=options["quick"],
             progress=self._progress,
             accounts=accounts,
@@ -198,6 +249,8 @@ class Command(BaseCommand):
             report = module.run(ctx)
         finally:
             self._end_progress()
+            if beat is not None:
+                beat.set()
             if stop is not None:
                 stop()
             celery_app.conf.task_always_eager = eager
