@@ -132,9 +132,7 @@ def job_for_finish(*, campaign: Campaign) -> JobTrigger | None:
     if trigger is None:
         return None
     kwargs = trigger.task_kwargs()
-    transaction.on_commit(
-        lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True
-    )
+    transaction.on_commit(lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True)
     return trigger
 
 

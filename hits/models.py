@@ -167,7 +167,7 @@ class Campaign(models.Model):
         null=True,
         blank=True,
         help_text=(
-            'A robot client\'s campaign: a robot job for it once the campaign finishes, '
+            "A robot client's campaign: a robot job for it once the campaign finishes, "
             '{"kind", "payload"} (crowdplatform.core.jobspec); empty for none.'
         ),
     )

@@ -174,7 +174,7 @@ class CampaignSerializer(serializers.ModelSerializer):
     on_finish_job = serializers.JSONField(
         read_only=True,
         allow_null=True,
-        help_text='The robot job made for you when the campaign finishes, or null.',
+        help_text="The robot job made for you when the campaign finishes, or null.",
     )
     # Plain text, not an enum: "status" enums of other apps would collide in the schema.
     status = serializers.CharField(

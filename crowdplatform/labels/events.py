@@ -115,9 +115,7 @@ def job_for_acceptance(*, label: Label) -> JobTrigger | None:
     if trigger is None:
         return None
     kwargs = trigger.task_kwargs()
-    transaction.on_commit(
-        lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True
-    )
+    transaction.on_commit(lambda: celery_app.signature("jobs.create").delay(**kwargs), robust=True)
     return trigger
 
 

@@ -394,7 +394,9 @@ def campaign_create(
             raise InvalidInput(str(exc), field="callback_url") from None
     job_spec = job_spec_check(on_finish_job, field="on_finish_job")
     if job_spec is not None and owner_client is None:
-        raise InvalidInput("Only a robot client's campaign dispatches a job.", field="on_finish_job")
+        raise InvalidInput(
+            "Only a robot client's campaign dispatches a job.", field="on_finish_job"
+        )
     cleaned_config = kind_config_clean(kind_name=kind, config=config)
     cleaned_items = hit_items_clean(
         kind_name=kind,

@@ -52,6 +52,10 @@ def decode_png(data: bytes) -> NDArray[np.uint8]:
         return np.asarray(image.convert("RGB"), dtype=np.uint8)
 
 
+def _silent(message: str, fraction: float | None = None) -> None:
+    return None
+
+
 class LockedWorld(World):
     """A :class:`World` the robot adds to while the players' thread reads it."""
 
@@ -134,7 +138,7 @@ class Crowd:
             if i < len(logins):
                 member.login = dict(logins[i])
             self.members.append(member)
-        self.progress = progress or (lambda message, fraction=None: None)
+        self.progress: Progress = progress or _silent
         self.errors: list[str] = []
         self.warm_up_seconds = 0.0
         self._stop = threading.Event()

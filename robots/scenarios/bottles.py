@@ -62,7 +62,7 @@ JOB_KIND = "sort_bottle"
 
 
 @functools.lru_cache(maxsize=2)
-def ground_truth(per_class: int = 4, seed: int = 1000) -> tuple[tuple[str, bytes, tuple], ...]:
+def ground_truth(per_class: int = 4, seed: int = 1000) -> tuple[tuple[str, bytes, tuple[int, int, int, int]], ...]:
     """Renders of bottles of each kind with their boxes: ``(kind, png, box)``, the same
     every time for the same arguments (the group's ground truth and honeypots)."""
     kinds = [kind for kind in CLASSES for _ in range(per_class)]
@@ -151,7 +151,9 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
     def before_ask(image_png: bytes, box: Any) -> None:
         truth, record = sorter.current_truth, sorter.current
         assert truth is not None and record is not None
-        world.add(tile_like(decode_png(image_png), box), Fact(f"request:{record.name}", truth, "request"))
+        world.add(
+            tile_like(decode_png(image_png), box), Fact(f"request:{record.name}", truth, "request")
+        )
 
     def on_ask(label_id: int, image_png: bytes, box: Any) -> None:
         crowd.announce()
@@ -166,9 +168,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
             asked_frames.append(name)
         say(f"bottles: asked about {sorter.current.name if sorter.current else '?'}", None)
 
-    options = {
-        k: size[k] for k in ("min_matches", "accept_confidence") if size[k] is not None
-    }
+    options = {k: size[k] for k in ("min_matches", "accept_confidence") if size[k] is not None}
     inbox = JobInbox(
         robot,
         GROUP,
@@ -202,7 +202,11 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
         if label_id is not None and record.source == "crowd":
             inbox.finish(
                 label_id,
-                {"landed_in": record.landed_in, "label": record.label, "sorted_at": record.sorted_at},
+                {
+                    "landed_in": record.landed_in,
+                    "label": record.label,
+                    "sorted_at": record.sorted_at,
+                },
                 ok=record.landed_in is not None,
             )
     withdrawn = inbox.withdraw_open()
@@ -285,7 +289,7 @@ def _plot(ctx: ScenarioContext, guess: SortReport, asked: SortReport) -> bool:
     bars.set_title("Sorting accuracy")
     bars.legend(loc="lower left", fontsize=8)
     colours = {"detector": "#2a9d8f", "crowd": "#e9c46a", "guess": "#e63946"}
-    for k, (label, rep) in enumerate(runs):
+    for k, (_label, rep) in enumerate(runs):
         jitter = np.random.default_rng(k).uniform(-0.15, 0.15, len(rep.records))
         for i, r in enumerate(rep.records):
             if r.sorted_at is None:

@@ -62,7 +62,7 @@ OUTCOMES = ("lifted", "crushed", "slipped")
 
 
 @functools.lru_cache(maxsize=2)
-def ground_truth(per_class: int = 4) -> tuple[tuple[str, bytes, tuple], ...]:
+def ground_truth(per_class: int = 4) -> tuple[tuple[str, bytes, tuple[int, int, int, int]], ...]:
     """Wrist-camera renders of objects of each stiffness with their OpenCV boxes:
     ``(stiffness, png, box)``, the same every time (ground truth and honeypots)."""
     kinds = [kind for kind in STIFFNESS for _ in range(per_class)]
@@ -113,9 +113,7 @@ def grip_alone(kinds: list[str], seed: int) -> tuple[list[GripOutcome], list[Gri
     try:
         gripper = StiffnessGripper(scene)
         truth = [gripper.grip(obj, obj.stiffness, source="truth") for obj in scene.objects]
-        guess = [
-            gripper.grip(obj, rng.choice(STIFFNESS), source="guess") for obj in scene.objects
-        ]
+        guess = [gripper.grip(obj, rng.choice(STIFFNESS), source="guess") for obj in scene.objects]
     finally:
         scene.close()
     return truth, guess, time.perf_counter() - start
@@ -185,7 +183,9 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
     gripper.ask, gripper.poll = inbox.ask, inbox.poll
 
     def idle(seconds: float) -> None:
-        say(f"glove: waiting for people ({len(inbox.answers)}/{len(inbox.asked_at)} answered)", None)
+        say(
+            f"glove: waiting for people ({len(inbox.answers)}/{len(inbox.asked_at)} answered)", None
+        )
         time.sleep(seconds)
 
     gripper.idle = idle

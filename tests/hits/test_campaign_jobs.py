@@ -50,7 +50,9 @@ def test_finishing_twice_makes_one_job_for_the_owner(
     job = RobotJob.objects.get()
     assert job.client == robot[0] and job.kind == "build_model"
     assert job.key == f"campaign:{campaign.pk}:finished"
-    assert job.payload["campaign"]["id"] == campaign.pk and job.payload["grid"] == "from the campaign"
+    assert (
+        job.payload["campaign"]["id"] == campaign.pk and job.payload["grid"] == "from the campaign"
+    )
     assert other_robot_api.get("/api/v1/robot-jobs/").json()["results"] == []
     assert other_robot_api.get(f"/api/v1/robot-jobs/{job.pk}/").status_code == 404
 

@@ -39,7 +39,11 @@ def test_an_accepted_label_makes_one_job_with_the_answer(
         outcome = accept(label)
     assert outcome.accepted
     job = RobotJob.objects.get(client=client)
-    assert (job.kind, job.key, job.status) == ("sort_bottle", f"label:{label.pk}:accepted", "pending")
+    assert (job.kind, job.key, job.status) == (
+        "sort_bottle",
+        f"label:{label.pk}:accepted",
+        "pending",
+    )
     assert job.payload["bottle"] == "bottle3"
     assert job.payload["label"]["id"] == label.pk and job.payload["label"]["attribute"] == "hard"
     assert job.source == f"label:{label.pk}"

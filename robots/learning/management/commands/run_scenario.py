@@ -114,7 +114,9 @@ def platform_group_ensure(name: str, spec: dict[str, Any]) -> AttributeGroup:
         )
     for attribute, png, bbox in spec.get("ground_truth", []):
         image, _ = image_store(upload=io.BytesIO(png), client=None)
-        if Label.objects.filter(group=group, image=image, status=Label.Status.GROUND_TRUTH).exists():
+        if Label.objects.filter(
+            group=group, image=image, status=Label.Status.GROUND_TRUTH
+        ).exists():
             continue
         ground_truth_create(group=group, attribute=attribute, bbox=list(bbox), image=image)
     return group
@@ -155,7 +157,9 @@ def reachable(base_url: str) -> None:
             "Start it (make serve) or leave out --base-url to serve it in-process."
         ) from None
     if response.status_code >= 500:
-        raise CommandError(f"The platform at {base_url} answered /healthz with {response.status_code}.")
+        raise CommandError(
+            f"The platform at {base_url} answered /healthz with {response.status_code}."
+        )
 
 
 def start_beat(period: float = BEAT_SECONDS) -> threading.Event:
