@@ -91,7 +91,10 @@ class Player(Member):
 
 
 class Crowd:
-    """``players`` honest simulated players of ``group`` (see the module docstring).
+    """``players`` honest simulated players of ``group`` (see the module docstring),
+    right with probability ``accuracy`` (default 0.98: above the platform's default
+    share threshold of 0.95; at 0.95 a label whose first matches hold an error hovers
+    just under the threshold however many matches it gets).
 
     ``burst`` and ``actions_per_second`` must be the server's ``TILEGAME_ACTION_BURST``
     and ``TILEGAME_ACTIONS_PER_SECOND``: the players never play faster than it allows.
@@ -107,7 +110,7 @@ class Crowd:
         *,
         players: int,
         seed: int = 0,
-        accuracy: float = 0.95,
+        accuracy: float = 0.98,
         burst: int = 40,
         actions_per_second: float = 3.0,
         logins: Sequence[Mapping[str, str]] = (),

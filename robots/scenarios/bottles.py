@@ -102,7 +102,7 @@ def _world() -> LockedWorld:
 def sizes(ctx: ScenarioContext) -> dict[str, Any]:
     if ctx.quick:
         return {"bottles": 6, "max_wait": 25.0, "min_matches": 3, "accept_confidence": 0.66}
-    return {"bottles": 12, "max_wait": 240.0, "min_matches": None, "accept_confidence": None}
+    return {"bottles": 16, "max_wait": 240.0, "min_matches": None, "accept_confidence": None}
 
 
 def sort_without_people(n_bottles: int, seed: int) -> tuple[SortReport, float]:

@@ -223,6 +223,7 @@ class Command(BaseCommand):
             reachable(base_url)
         module = scenarios[name]
         logging.getLogger("axes").setLevel(logging.WARNING)
+        logging.getLogger("celery.app.trace").setLevel(logging.WARNING)  # a line per task
         defaults = ScenarioContext(base_url="", robot_token="", out_dir=Path("."))
         players = defaults.players if options["players"] is None else options["players"]
         workers = defaults.workers if options["workers"] is None else options["workers"]
