@@ -130,7 +130,7 @@ def accepted_triggers(since: datetime) -> list[JobTrigger]:
             owner__isnull=False,
         )
         .select_related("attribute")
-        .order_by("accepted_at", "id")[:5000]
+        .order_by("-accepted_at", "-id")[:5000]
     )
     return [t for t in (acceptance_trigger(label) for label in labels) if t is not None]
 
