@@ -62,7 +62,9 @@ JOB_KIND = "sort_bottle"
 
 
 @functools.lru_cache(maxsize=2)
-def ground_truth(per_class: int = 4, seed: int = 1000) -> tuple[tuple[str, bytes, tuple[int, int, int, int]], ...]:
+def ground_truth(
+    per_class: int = 4, seed: int = 1000
+) -> tuple[tuple[str, bytes, tuple[int, int, int, int]], ...]:
     """Renders of bottles of each kind with their boxes: ``(kind, png, box)``, the same
     every time for the same arguments (the group's ground truth and honeypots)."""
     kinds = [kind for kind in CLASSES for _ in range(per_class)]
