@@ -193,6 +193,14 @@ class Label(models.Model):
         help_text="How the label stands: the rule, the players counted, their weights and "
         "the posterior (recomputed on every match; kept once accepted).",
     )
+    on_accept_job = models.JSONField(
+        null=True,
+        blank=True,
+        help_text=(
+            'A robot job for the owner once the label is accepted: {"kind", "payload"} '
+            "(crowdplatform.core.jobspec); empty for none."
+        ),
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     updated_at = models.DateTimeField(auto_now=True)
     accepted_at = models.DateTimeField(null=True, blank=True)

@@ -21,7 +21,8 @@
    posterior (share), ``matches`` the number of matches stored, and ``decision`` (JSON)
    the rule, the players counted, their weights and the posterior;
 5. on acceptance sets ``accepted_at`` and creates the one ``label.accepted`` webhook
-   delivery, sent by Celery after the commit.
+   delivery, sent by Celery after the commit, and the robot job of the request's
+   ``on_accept_job`` (:func:`crowdplatform.labels.events.on_accepted`).
 
 Trust (issue 10). ``LABELS_MAX_MATCHES_PER_PLAYER`` (default 1) caps the matches one
 player may add to one label, whatever the number of sessions (``capped``); under the
@@ -71,7 +72,7 @@ from django.db.models import F
 from django.utils import timezone
 
 from crowdplatform.accounts.models import WorkerSkill
-from crowdplatform.labels.events import delivery_for_acceptance
+from crowdplatform.labels.events import on_accepted
 from crowdplatform.labels.models import (
     Attribute,
     AttributeGroup,
@@ -429,7 +430,7 @@ def match_record(
         fields += ["status", "accepted_at"]
     locked.save(update_fields=fields)
     if decision.accepted:
-        delivery_for_acceptance(label=locked)
+        on_accepted(label=locked)
     return MatchOutcome(True, RECORDED, locked, match, decision.accepted)
 
 
@@ -992,6 +993,6 @@ def matches_record(
             _counts_add(bumps)
         for label_id in outcome.accepted:
             label = Label.objects.select_related("owner", "group", "attribute").get(pk=label_id)
-            delivery_for_acceptance(label=label)
+            on_accepted(label=label)
     outcome.outcomes = [ClaimOutcome(c, r) for c, r in zip(claims, reasons, strict=True)]
     return outcome
