@@ -148,7 +148,7 @@ def grasp_scene_xml(placement: Placement) -> str:
     )
     bx, by = BIN_CENTRE
     t = 0.006
-    wall = f'type="box" rgba=".35 .45 .55 1" material="table"'
+    wall = 'type="box" rgba=".35 .45 .55 1" material="table"'
     walls = "".join(
         f'<geom name="bin_{n}" {wall} size="{sx} {sy} {BIN_WALL / 2}" pos="{px} {py} {BIN_WALL / 2}"/>'
         for n, sx, sy, px, py in (
