@@ -536,7 +536,7 @@ class Turntable:
   <visual><headlight ambient=".4 .4 .4" diffuse=".5 .5 .5"/></visual>
   <asset>{"".join(assets)}</asset>
   <worldbody>
-    <light pos="0 -1 2" dir="0 0.5 -1" diffuse=".6 .6 .6"/>
+    <light pos="0 -1 2" dir="0 0.5 -1" diffuse=".6 .6 .6" castshadow="false"/>
     <geom type="plane" size="40 40 .1" pos="0 0 0" rgba=".82 .83 .85 1" contype="0" conaffinity="0"/>
     {"".join(geoms)}
     <body name="rig" mocap="true" pos="0 -1 0.5"><camera name="eye" fovy="40"/></body>

@@ -18,7 +18,7 @@ object:
 
 Outcome per run (the paper's two metrics): **completed** when the object ends in the bin;
 **flawless** when, in addition, the gripper never touched the table or the bin, the
-object did not slide on the table while the jaws closed (< 8 mm), did not slip or turn
+object did not slide on the table while the jaws closed (< 5 mm), did not slip or turn
 in the hand (it rose with the wrist, tilt < 20 degrees) and did not touch the table once
 lifted. :func:`grasp_run` returns a :class:`GraspOutcome` with the reasons.
 """
@@ -389,7 +389,7 @@ class GraspScene:
             reasons.append("gripper touched the bin")
         if any(("gripper", "object") in c for c in descend):
             reasons.append("a finger hit the object on the way down")
-        if slide > 0.008:
+        if slide > 0.005:
             reasons.append(f"object slid {slide * 100:.1f} cm while the jaws closed")
         if rose < 0.8 * lift:
             reasons.append("object slipped in the hand")
