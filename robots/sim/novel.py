@@ -398,9 +398,9 @@ def capture(scene: NovelScene, config: CaptureConfig, rng: np.random.Generator) 
                 image = sharp
                 if k not in settled:
                     speed = rng.uniform(config.min_speed, config.max_speed)
-                    blur = speed * config.exposure * camera.focal
+                    blur = float(max(2, round(speed * config.exposure * camera.focal)))
                     angle = float(rng.uniform(0, 180))
-                    image = motion_blur(sharp, max(2, int(round(blur))), angle)
+                    image = motion_blur(sharp, int(blur), angle)
                 frames.append(Frame(len(frames), image, camera, base, view, float(blur), truth))
     return frames
 
