@@ -97,6 +97,10 @@ PAPER = {"completed": 0.857, "flawless": 0.619, "runs": 21, "models": 13, "unusa
 Progress = Callable[[str, "float | None"], None]
 
 
+def _quiet(message: str, fraction: float | None = None) -> None:
+    return None
+
+
 @dataclass
 class NovelConfig:
     """Sizes of one run (``quick``: 3 objects, 160 x 120 frames, 2 views per base)."""
@@ -254,7 +258,7 @@ class LocalCrowd:
                     group_answer([(i, truth[i]) for i in hit], self._skill("group"), self.rng)
                 )
         model = PartitionConsensus(min_size=5, random_state=0).fit([a["bins"] for a in answers])
-        return [list(c) for c in model.clusters_]
+        return [[str(i) for i in c] for c in model.clusters_]
 
     def grade(self, items: Sequence[GradeItem]) -> dict[str, Any]:
         answers = []
@@ -306,7 +310,7 @@ class PlatformCrowd:
         self.reviewer = reviewer
         self.auto_approval_seconds = auto_approval_seconds
         self.max_wait = max_wait
-        self.say = progress or (lambda _m, _f=None: None)
+        self.say: Progress = progress or _quiet
         mixes = MIXES[mix]
         self.workers: list[GeometryWorker] = []
         for i, account in enumerate(worker_accounts):
@@ -420,7 +424,7 @@ class PlatformCrowd:
         if not partitions:
             return []
         model = PartitionConsensus(min_size=5, random_state=0).fit(partitions)
-        return [list(c) for c in model.clusters_]
+        return [[str(i) for i in c] for c in model.clusters_]
 
     def grade(self, items: Sequence[GradeItem]) -> dict[str, Any]:
         images = {it.id: self._upload(animated_png(it.frames)) for it in items}
@@ -487,7 +491,7 @@ def run_pipeline(
 ) -> dict[str, Any]:
     """Run the whole pipeline with the people of ``crowd_factory(world)``; returns the
     JSON-ready report (and writes its PNGs into ``out_dir`` when given)."""
-    say = progress or (lambda _m, _f=None: None)
+    say: Progress = progress or _quiet
     t0 = time.monotonic()
     rng = np.random.default_rng(config.seed)
     placements = place_objects(LIBRARY[: config.objects], rng)
@@ -646,7 +650,7 @@ def run_pipeline(
         "paper": PAPER,
         "ours": ours,
         "difference": {
-            k: (round(ours[k] - PAPER[k], 4) if ours[k] is not None else None)
+            k: (round(float(ours[k]) - PAPER[k], 4) if ours[k] is not None else None)
             for k in ("completed", "flawless")
         },
         "objects_on_table": [p.obj.name for p in placements],
@@ -730,7 +734,7 @@ def write_pngs(
     tiles = [
         _label(
             f.image,
-            f"b{f.base}v{f.view} {'blur %.0fpx' % f.blur if f.blur else 'sharp'} e{f.energy:.0f}",
+            f"b{f.base}v{f.view} {f'blur {f.blur:.0f}px' if f.blur else 'sharp'} e{f.energy:.0f}",
             (40, 170, 60) if f.kept else (220, 40, 40),
         )
         for f in frames

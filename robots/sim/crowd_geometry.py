@@ -112,7 +112,8 @@ def _offset(points: NDArray[np.float64], outward: float) -> NDArray[np.float64]:
     centre = points.mean(axis=0)
     direction = points - centre
     norm = np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-9)
-    return points + outward * direction / norm
+    moved: NDArray[np.float64] = points + outward * direction / norm
+    return moved
 
 
 def outline_polygon(

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 FloatArray = NDArray[np.float64]
@@ -71,9 +71,7 @@ class Camera:
         return u, v, front
 
 
-def look_at(
-    position: Sequence[float], target: Sequence[float], up: Sequence[float] = (0.0, 0.0, 1.0)
-) -> FloatArray:
+def look_at(position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> FloatArray:
     """The 3 x 3 rotation (columns x right, y up, z backwards) of a camera at
     ``position`` looking at ``target``."""
     eye, aim = np.asarray(position, np.float64), np.asarray(target, np.float64)
@@ -97,7 +95,7 @@ class Grid:
     shape: tuple[int, int, int]
 
     @classmethod
-    def around(cls, low: Sequence[float], high: Sequence[float], voxel: float) -> Grid:
+    def around(cls, low: ArrayLike, high: ArrayLike, voxel: float) -> Grid:
         lo = np.asarray(low, np.float64)
         counts = np.maximum(1, np.ceil((np.asarray(high, np.float64) - lo) / voxel)).astype(int)
         return cls(tuple(float(x) for x in lo), float(voxel), tuple(int(n) for n in counts))  # type: ignore[arg-type]
@@ -195,7 +193,8 @@ def visual_hull(
     keep = (seen >= 2) & (inside >= need) & (inside > 0)
     if floor is not None:
         keep &= points[:, 2] >= floor
-    return keep.reshape(grid.shape)
+    result: BoolArray = keep.reshape(grid.shape)
+    return result
 
 
 def visual_hull_reference(
@@ -252,7 +251,7 @@ def largest_component(occupancy: BoolArray) -> BoolArray:
 def object_bounds(
     masks: Sequence[BoolArray],
     cameras: Sequence[Camera],
-    workspace: tuple[Sequence[float], Sequence[float]],
+    workspace: tuple[ArrayLike, ArrayLike],
     *,
     voxel: float = 0.01,
     pad: float = 0.02,
@@ -267,7 +266,7 @@ def object_bounds(
     index = np.argwhere(occupancy)
     low = np.asarray(grid.origin) + index.min(axis=0) * voxel - pad
     high = np.asarray(grid.origin) + (index.max(axis=0) + 1) * voxel + pad
-    low[2] = max(low[2], workspace[0][2])
+    low[2] = max(low[2], float(np.asarray(workspace[0], np.float64)[2]))
     return low, high
 
 
@@ -393,7 +392,7 @@ def occupancy_iou(
     occupancy: BoolArray,
     grid: Grid,
     inside: Inside,
-    bounds: tuple[Sequence[float], Sequence[float]],
+    bounds: tuple[ArrayLike, ArrayLike],
     *,
     step: float = 0.002,
 ) -> float:

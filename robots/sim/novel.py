@@ -34,7 +34,7 @@ from dataclasses import dataclass, field  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+from numpy.typing import ArrayLike, NDArray  # noqa: E402
 from PIL import Image as PILImage  # noqa: E402
 
 from robots.sim.hull import (  # noqa: E402
@@ -329,11 +329,13 @@ class NovelScene:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def camera_at(self, position: Sequence[float], target: Sequence[float]) -> Camera:
+    def camera_at(self, position: ArrayLike, target: ArrayLike) -> Camera:
         rotation = look_at(position, target)
+        x, y, z = (float(v) for v in np.asarray(position, np.float64))
+        rows = tuple((float(r[0]), float(r[1]), float(r[2])) for r in rotation)
         return Camera(
-            tuple(float(v) for v in position),  # type: ignore[arg-type]
-            tuple(tuple(float(v) for v in row) for row in rotation),
+            (x, y, z),
+            rows,
             self.fovy,
             self.width,
             self.height,

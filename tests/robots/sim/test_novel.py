@@ -45,7 +45,9 @@ def ring_cameras(n: int = 8, *, width: int = 160, height: int = 120) -> list[Cam
     for k in range(n):
         az = 2 * math.pi * k / n + 0.3
         el = math.radians(35 if k % 2 else 60)
-        eye = 0.45 * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        eye = 0.45 * np.array(
+            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+        )
         eye[2] += 0.03
         rot = look_at(eye, (0.0, 0.0, 0.03))
         cams.append(Camera(tuple(eye), tuple(map(tuple, rot)), 50.0, width, height))
@@ -66,11 +68,18 @@ def exact_masks(placement: Placement, cams: list[Camera]) -> list[np.ndarray]:
         mask = np.zeros((cam.height, cam.width), np.uint8)
         ok = front & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
         mask[v[ok].astype(int), u[ok].astype(int)] = 1
-        masks.append(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)).astype(bool))
+        masks.append(
+            cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)).astype(bool)
+        )
     return masks
 
 
-BOX = Placement(NovelObject("box", (Part("box", (0.03, 0.02, 0.04), (0, 0, 0.04)),), (1, 0, 0, 1)), 0.0, 0.0, 0.4)
+BOX = Placement(
+    NovelObject("box", (Part("box", (0.03, 0.02, 0.04), (0, 0, 0.04)),), (1, 0, 0, 1)),
+    0.0,
+    0.0,
+    0.4,
+)
 CAN = Placement(LIBRARY[1], 0.0, 0.0, 0.0)
 
 
@@ -111,9 +120,10 @@ def test_more_erosion_and_more_agreement_only_remove_voxels():
     assert not (strict & ~tolerant).any()
     # the cut view carves the strict hull; the tolerant one keeps the object whole
     truth = CAN.inside
-    assert occupancy_iou(tolerant, grid, truth, (low, high)) > occupancy_iou(
-        strict, grid, truth, (low, high)
-    ) + 0.1
+    assert (
+        occupancy_iou(tolerant, grid, truth, (low, high))
+        > occupancy_iou(strict, grid, truth, (low, high)) + 0.1
+    )
 
 
 def test_the_vectorised_hull_equals_the_per_voxel_reference():
@@ -166,10 +176,13 @@ def test_good_outlines_are_valid_polygons_whose_consensus_matches_the_object():
     (obj,) = model.objects_
     assert iou(obj.mask, mask) > 0.8
     spam = outline_answer({0: mask}, "bad", rng, width=320, height=240)
-    assert iou(
-        OutlineConsensus().fit([[spam["polygons"][0]["points"]]], (240, 320)).objects_[0].mask,
-        mask,
-    ) < 0.5
+    assert (
+        iou(
+            OutlineConsensus().fit([[spam["polygons"][0]["points"]]], (240, 320)).objects_[0].mask,
+            mask,
+        )
+        < 0.5
+    )
 
 
 def test_grouping_and_grading_answers_follow_the_truth_by_skill():
@@ -206,7 +219,9 @@ def test_an_exact_model_is_grasped_lifted_and_dropped_in_the_bin_flawlessly():
     from robots.sim.novel_grasp import grasp_run
 
     placement = Placement(LIBRARY[0], 0.05, -0.02, 0.3)
-    outcome = grasp_run(placement.obj, _model_points(placement), placement, np.random.default_rng(2))
+    outcome = grasp_run(
+        placement.obj, _model_points(placement), placement, np.random.default_rng(2)
+    )
     assert outcome.completed and outcome.flawless, outcome.reasons
     assert abs(outcome.width_error) < 0.006
 
