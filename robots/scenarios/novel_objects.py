@@ -631,7 +631,7 @@ def run_pipeline(
     attempted = len(runs)
     completed = sum(r["completed"] for r in runs)
     flawless = sum(r["flawless"] for r in runs)
-    ours = {
+    ours: dict[str, Any] = {
         "completed": completed / attempted if attempted else None,
         "flawless": flawless / attempted if attempted else None,
         "runs": attempted,
@@ -833,13 +833,15 @@ def grasp_experiment(
     )
 
 
-def run(ctx: ScenarioContext) -> dict[str, Any]:
+def run(ctx: ScenarioContext, config: NovelConfig | None = None) -> dict[str, Any]:
     """The scenario against the platform at ``ctx.base_url`` (see the module notes).
 
     ``ctx.accounts`` may give ``"requester"`` (``username``/``password``: the robot's
     owner, who approves in the admin) and ``"workers"`` (a list of accounts to log in
-    with instead of signing up -- sign-up is throttled per address)."""
-    config = NovelConfig.small(ctx.seed) if ctx.quick else NovelConfig(seed=ctx.seed)
+    with instead of signing up -- sign-up is throttled per address). ``config`` overrides
+    the sizes ``ctx.quick`` picks (tests)."""
+    if config is None:
+        config = NovelConfig.small(ctx.seed) if ctx.quick else NovelConfig(seed=ctx.seed)
     requester = ctx.accounts.get("requester")
     reviewer = None
     if requester:
@@ -848,6 +850,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
             reviewer = None
 
     def factory(world: PictureWorld) -> Crowd:
+        assert config is not None
         return PlatformCrowd(
             base_url=ctx.base_url,
             robot_token=ctx.robot_token,

@@ -40,27 +40,28 @@ def novel_server(live_server, settings, monkeypatch):
 
 def test_the_scenario_runs_through_the_platform_and_grasps(novel_server, tmp_path):
     from hits.models import Assignment, Campaign
-    from robots.scenarios.base import registry
-    from robots.scenarios.novel_objects import NovelConfig, PlatformCrowd, run_pipeline
-    from robots.sim.crowd_geometry import AdminReviewer
+    from robots.scenarios.base import ScenarioContext, registry
+    from robots.scenarios.novel_objects import NovelConfig
 
-    assert "novel-objects" in registry()
     url, token, requester = novel_server
+    scenario = registry()["novel-objects"]
     config = NovelConfig.small(seed=2)
     config.objects = 2
     config.runs = 1
-    reviewer = AdminReviewer(url, requester["username"], requester["password"])
-    assert reviewer.ready
-
-    def crowd(world):
-        return PlatformCrowd(
-            base_url=url, robot_token=token, world=world, workers=3, seed=2, reviewer=reviewer
-        )
-
-    report = run_pipeline(crowd, config, out_dir=tmp_path)
+    ctx = ScenarioContext(
+        base_url=url,
+        robot_token=token,
+        out_dir=tmp_path,
+        seed=2,
+        workers=3,
+        quick=True,
+        accounts={"requester": requester},
+    )
+    report = scenario.run(ctx, config)
+    assert (tmp_path / "novel_objects.json").exists()
     campaigns = report["crowd"]["campaigns"]
     assert set(campaigns) == {"outline", "group", "grade"}
-    # every HIT was answered and every answer approved by the requester
+    # every HIT was answered and every answer approved by the requester in the admin
     for kind, campaign_id in campaigns.items():
         campaign = Campaign.objects.get(pk=campaign_id)
         assert campaign.kind == kind
@@ -68,6 +69,7 @@ def test_the_scenario_runs_through_the_platform_and_grasps(novel_server, tmp_pat
             Assignment.objects.filter(hit__campaign=campaign).values_list("status", flat=True)
         )
         assert statuses == {"approved"}
+    assert report["crowd"]["workers"] == 3
     assert report["crowd"]["unknown_pictures"] == 0  # workers recognised every picture
     assert report["group"]["clusters"] >= 1
     graded = [o for o in report["models"] if o.get("model")]
@@ -75,3 +77,5 @@ def test_the_scenario_runs_through_the_platform_and_grasps(novel_server, tmp_pat
     grade_hits = Campaign.objects.get(pk=campaigns["grade"]).hits.count()
     assert grade_hits == 12 * report["group"]["clusters"]  # 16 models x 3 showings / 4
     assert len(report["grasp_runs"]) == report["ours"]["runs"]
+    for name in ("capture.png", "masks.png", "candidates.png"):
+        assert (tmp_path / name).exists()
