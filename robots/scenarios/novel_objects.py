@@ -116,6 +116,7 @@ class NovelConfig:
     group_workers: int = 3
     group_size: int = 20
     min_cluster: int = 5
+    baseline: bool = True  # also grasp with a random candidate (no grading)
     seed: int = 0
 
     @classmethod
@@ -597,7 +598,8 @@ def run_pipeline(
     runs: list[dict[str, Any]] = []
     grasp_rng = np.random.default_rng(config.seed + 7)
     grasp_frames: list[np.ndarray] = []
-    grasp_steps = 0
+    baseline: list[dict[str, Any]] = []
+    baseline_rng = np.random.default_rng(config.seed + 11)
     for entry in objects:
         cands, true_obj = candidates_of[entry["name"]]
         winner = grading["winners"].get(entry["name"])
@@ -626,6 +628,21 @@ def run_pipeline(
                 render=(320, 240) if frames_out is not None else None,
             )
             runs.append({"object": entry["name"], **outcome.as_dict()})
+        if config.baseline:
+            # the same object grasped with a candidate drawn at random: no grading at all
+            for _ in range(config.runs):
+                pick = cands[int(baseline_rng.integers(len(cands)))]
+                outcome = grasp_run(
+                    placements[true_obj].obj, pick.points, placements[true_obj], grasp_rng
+                )
+                baseline.append(
+                    {
+                        "object": entry["name"],
+                        "model": pick.key,
+                        "quality": pick.quality,
+                        **outcome.as_dict(),
+                    }
+                )
     timings["grasp"] = time.monotonic() - t
 
     attempted = len(runs)
@@ -670,6 +687,14 @@ def run_pipeline(
             "best_quality_mean": _mean([o.get("best_possible") for o in objects]),
         },
         "grasp_runs": runs,
+        "random_model_baseline": {
+            "runs": len(baseline),
+            "completed": _share([b["completed"] for b in baseline]),
+            "flawless": _share([b["flawless"] for b in baseline]),
+            "mean_quality": _mean([b["quality"] for b in baseline]),
+            "what": "the same objects grasped with one of the 16 candidates drawn at random "
+            "(no grading): what the crowd's choice is worth",
+        },
         "failure_reasons": dict(reasons),
         "crowd": crowd.report(),
         "renders": {"capture": renders, "turntable": turntable_renders},
@@ -679,13 +704,16 @@ def run_pipeline(
             "true pose plus 3 mm / 2 degrees of noise; models are visual hulls, not PMVS + Poisson",
         ],
     }
-    del grasp_steps
     if out_dir is not None:
         report["files"] = write_pngs(
             out_dir, frames, kept, masks, crops, items, objects, grasp_frames, report
         )
     say("done", 1.0)
     return report
+
+
+def _share(flags: Sequence[bool]) -> float | None:
+    return round(sum(flags) / len(flags), 4) if flags else None
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -868,3 +896,35 @@ def run(ctx: ScenarioContext, config: NovelConfig | None = None) -> dict[str, An
         json.dumps(report, indent=2, default=str) + "\n"
     )
     return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m robots.scenarios.novel_objects [--quick] [--seed S] [--mix M] [--out D]``:
+    the grasp experiment with the simulated crowd in process (no platform; for the platform
+    run use ``manage.py run_scenario novel-objects``)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=DESCRIPTION)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mix", choices=sorted(MIXES), default="paper")
+    parser.add_argument("--out", type=Path, default=Path("var/scenarios/novel-objects-local"))
+    args = parser.parse_args(argv)
+    report = grasp_experiment(args.seed, args.quick, out_dir=args.out, mix=args.mix)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "report.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
+    ours, paper, base = report["ours"], report["paper"], report["random_model_baseline"]
+    print(f"{'':<22}{'paper':>8}{'ours':>8}{'random model':>14}")
+    for key in ("completed", "flawless"):
+        value = ours[key]
+        print(
+            f"{key:<22}{paper[key]:>8.3f}{(value if value is not None else float('nan')):>8.3f}"
+            f"{(base[key] if base[key] is not None else float('nan')):>14.3f}"
+        )
+    print(f"{'grasp runs':<22}{paper['runs']:>8}{ours['runs']:>8}{base['runs']:>14}")
+    print(f"report and PNGs in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
