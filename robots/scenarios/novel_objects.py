@@ -687,6 +687,16 @@ def run_pipeline(
             "best_quality_mean": _mean([o.get("best_possible") for o in objects]),
         },
         "grasp_runs": runs,
+        "per_object": {
+            o["name"]: {
+                "object": o["true_object"],
+                "runs": sum(r["object"] == o["name"] for r in runs),
+                "completed": sum(r["completed"] for r in runs if r["object"] == o["name"]),
+                "flawless": sum(r["flawless"] for r in runs if r["object"] == o["name"]),
+                "unusable": bool(o.get("unusable")),
+            }
+            for o in objects
+        },
         "random_model_baseline": {
             "runs": len(baseline),
             "completed": _share([b["completed"] for b in baseline]),
