@@ -553,6 +553,7 @@ def run_pipeline(
     items: list[GradeItem] = []
     candidates_of: dict[str, Any] = {}
     turntable_renders = 0
+    look_alike = 0
     for j, cluster in enumerate(clusters):
         members = [crop_by_id[i] for i in cluster if i in crop_by_id]
         votes = Counter(crop_truth[c.id] for c in members)
@@ -572,7 +573,10 @@ def run_pipeline(
         table = Turntable([c.mesh for c in cands], _colour(members), size=config.turntable_size)
         for k, cand in enumerate(cands):
             shots = table.frames(k, config.turntable_frames)
-            world.models[pixels_key(shots[0])] = cand.quality
+            key = pixels_key(shots[0])
+            if key in world.models and world.models[key] != cand.quality:
+                look_alike += 1  # two different models whose turntables start alike
+            world.models[key] = cand.quality
             items.append(GradeItem(f"{name}:{cand.key}", name, shots))
         turntable_renders += table.renders
         table.close()
@@ -708,6 +712,7 @@ def run_pipeline(
         "failure_reasons": dict(reasons),
         "crowd": crowd.report(),
         "renders": {"capture": renders, "turntable": turntable_renders},
+        "look_alike_turntables": look_alike,
         "seconds": dict(timings, total=time.monotonic() - t0),
         "notes": [
             "simulated people (seed 002 Table I shares) and a simulated robot; recognition is the "

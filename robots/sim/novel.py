@@ -535,7 +535,9 @@ class Turntable:
             self.radii.append(float(np.linalg.norm(high - low) / 2.0))
         xml = f"""
 <mujoco model="turntable">
-  <visual><headlight ambient=".4 .4 .4" diffuse=".5 .5 .5"/></visual>
+  <!-- the candidates stand 2 m apart: a fixed extent keeps the near plane at 1 cm -->
+  <statistic extent="1" center="0 0 0"/>
+  <visual><headlight ambient=".4 .4 .4" diffuse=".5 .5 .5"/><map znear="0.01" zfar="60"/></visual>
   <asset>{"".join(assets)}</asset>
   <worldbody>
     <light pos="0 -1 2" dir="0 0.5 -1" diffuse=".6 .6 .6" castshadow="false"/>

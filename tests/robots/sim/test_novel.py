@@ -289,5 +289,27 @@ def test_a_small_in_process_run_makes_clusters_graded_candidates_and_grasps(tmp_
     assert len(report["grasp_runs"]) == report["ours"]["runs"]
     assert {"completed", "flawless", "reasons"} <= set(report["grasp_runs"][0])
     assert report["paper"] == PAPER
+    assert report["look_alike_turntables"] == 0  # graders can tell every model apart
     for name in ("capture.png", "masks.png", "candidates.png", "grasp.png"):
         assert (tmp_path / name).stat().st_size > 1000
+
+
+@needs_renderer
+def test_a_turntable_shows_the_model_from_all_around():
+    from robots.sim.novel import Turntable
+
+    placement = Placement(LIBRARY[0], 0.05, 0.02, 0.3)  # a box: its outline turns
+    low, high = placement.bounds(0.01)
+    grid = Grid.around(low, high, 0.004)
+    mesh = mesh_occupancy(placement.inside(grid.centres()).reshape(grid.shape), grid)
+    table = Turntable([mesh, mesh], (0.85, 0.35, 0.2, 1), size=64)
+    try:
+        frames = table.frames(1, 4)
+    finally:
+        table.close()
+    shares = []
+    for frame in frames:
+        red = (frame[..., 0].astype(int) - frame[..., 2].astype(int)) > 60
+        shares.append(red.mean())
+    assert all(0.05 < s < 0.8 for s in shares), shares  # the model fills part of every frame
+    assert len({round(s, 3) for s in shares}) > 1  # seen from different sides
