@@ -5,9 +5,10 @@ Run ``MUJOCO_GL=egl python bench/bench_novel.py``. Prints:
 * **grasp scene physics**: steps per second of whole grasp runs (the robot's motion
   planning, finger control and contact bookkeeping included) against a bare
   ``mujoco.mj_step`` loop on the same compiled model (MuJoCo's ``testspeed``-style loop);
-* **capture renders**: renders per second of the capture (camera pose, colour and
-  segmentation renders, the motion blur of a burst's other frames) against a bare ``mujoco.Renderer`` loop on the same
-  model and size;
+* **capture**: views per second of the capture (camera pose, a colour and a segmentation
+  render, the masks per object, the motion blur of the burst's other frames) against a bare
+  ``mujoco.Renderer`` loop doing a colour and a segmentation render at the same camera
+  poses, on the same model and size;
 * **turntable renders**: frames per second of candidate turntables against a bare render
   loop on the same model;
 * **visual hull**: the vectorised :func:`robots.sim.hull.visual_hull` against the
@@ -75,6 +76,37 @@ def bare_renders_per_second(model: mujoco.MjModel, height: int, width: int, n: i
         return n / (time.perf_counter() - start)
 
 
+def bare_posed_renders_per_second(
+    model, cameras, height: int, width: int, rounds: int = 3
+) -> float:
+    """Views per second: a colour and a segmentation render of each camera pose, the
+    camera posed with plain MuJoCo calls."""
+    data = mujoco.MjData(model)
+    with mujoco.Renderer(model, height, width) as renderer:
+        for segmentation in (False, True):  # warm-up: textures and shadow maps
+            if segmentation:
+                renderer.enable_segmentation_rendering()
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=0)
+            renderer.render()
+        renderer.disable_segmentation_rendering()
+        start, n = time.perf_counter(), 0
+        for _ in range(rounds):
+            for camera in cameras:
+                quat = np.zeros(4)
+                mujoco.mju_mat2Quat(quat, np.asarray(camera.rotation, np.float64).ravel())
+                data.mocap_pos[0], data.mocap_quat[0] = camera.position, quat
+                mujoco.mj_forward(model, data)
+                renderer.update_scene(data, camera=0)
+                renderer.render()
+                renderer.enable_segmentation_rendering()
+                renderer.update_scene(data, camera=0)
+                renderer.render()
+                renderer.disable_segmentation_rendering()
+                n += 1
+        return n / (time.perf_counter() - start)
+
+
 def line(name: str, value: float, peer: float, unit: str, peer_name: str = "bare") -> None:
     print(
         f"  {name:<40} {value:>10.1f} {unit}   {peer_name} {peer:>10.1f} {unit}"
@@ -129,8 +161,9 @@ def main() -> None:
             frames = capture(scene, config, np.random.default_rng(2))
             took = time.perf_counter() - start
             renders = scene.renders - before
-            peer = bare_renders_per_second(scene.model, config.height, config.width, 60)
-        line("capture renders (colour + segmentation)", renders / took, peer, "renders/s")
+            views = [f.camera for f in frames[:: config.burst]]
+            peer = bare_posed_renders_per_second(scene.model, views, config.height, config.width)
+        line("capture (colour + segmentation + masks)", renders / 2 / took, peer, "views/s")
         print(
             f"  {len(frames)} frames from {renders} renders: a burst's smeared frames are the "
             "sharp render blurred along the camera's motion"
