@@ -293,7 +293,8 @@ class GeometryWorker:
         """Accept the next HIT of the campaign and submit an answer; False when none."""
         if not self.ready:
             return False
-        self.web.http.get(self.web.url("/hits/"), timeout=self.web.timeout)
+        if "csrftoken" not in self.web.http.cookies:
+            self.web.http.get(self.web.url("/hits/"), timeout=self.web.timeout)
         page = self.web.form_post(f"/hits/campaigns/{campaign_id}/accept-next/", {})
         found = _ASSIGNMENT_URL.search(page.url)
         if found is None:

@@ -48,6 +48,7 @@ def test_the_scenario_runs_through_the_platform_and_grasps(novel_server, tmp_pat
     config = NovelConfig.small(seed=2)
     config.objects = 2
     config.runs = 1
+    config.baseline = False
     ctx = ScenarioContext(
         base_url=url,
         robot_token=token,
