@@ -419,6 +419,8 @@ class PlatformCrowd:
             {"crops": [{"id": i, "image_id": images[i]} for i in hit]}
             for hit in group_hits(list(images), 20, self.rng)
         ]
+        if not payloads:
+            return []
         cid = self._campaign("group", payloads, 3, {"min_size": 5})
         rows = self._answers(cid, "group", 3 * len(payloads))
         partitions = [a["answer"]["bins"] for r in rows for a in r["answers"]]
