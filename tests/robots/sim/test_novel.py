@@ -313,3 +313,21 @@ def test_a_turntable_shows_the_model_from_all_around():
         shares.append(red.mean())
     assert all(0.05 < s < 0.8 for s in shares), shares  # the model fills part of every frame
     assert len({round(s, 3) for s in shares}) > 1  # seen from different sides
+
+
+def test_group_hits_show_every_crop_twice_and_grade_sets_every_model_three_times():
+    from collections import Counter
+
+    from robots.scenarios.novel_objects import GradeItem, grade_sets, group_hits
+
+    rng = random.Random(0)
+    ids = [f"c{i}" for i in range(47)]
+    hits = group_hits(ids, 20, rng)
+    assert all(2 <= len(h) <= 20 and len(set(h)) == len(h) for h in hits)
+    assert set(Counter(c for h in hits for c in h).values()) == {2}
+    assert group_hits(ids[:12], 20, rng) == [ids[:12]]  # one HIT holds them all
+    items = [GradeItem(f"o{g}:m{k}", f"o{g}", []) for g in range(2) for k in range(16)]
+    sets = grade_sets(items, rng)
+    assert len(sets) == 2 * 12 and all(len(s) == 4 for s in sets)
+    assert all(len({it.group for it in s}) == 1 for s in sets)  # within one object
+    assert set(Counter(it.id for s in sets for it in s).values()) == {3}
