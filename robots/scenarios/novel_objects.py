@@ -661,11 +661,7 @@ def run_pipeline(
         "models": sum(1 for o in objects if o.get("model")),
         "unusable": sum(1 for o in objects if o.get("unusable")),
     }
-    reasons = Counter(
-        reason.split(" ")[0] + " " + " ".join(reason.split(" ")[1:3])
-        for r in runs
-        for reason in r["reasons"]
-    )
+    reasons = Counter(reason for r in runs for reason in r["reasons"])
     report: dict[str, Any] = {
         "scenario": NAME,
         "seed": config.seed,

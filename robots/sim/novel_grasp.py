@@ -117,7 +117,8 @@ def plan_grasp(points: FloatArray) -> Grasp | None:
 
 @dataclass
 class GraspOutcome:
-    """One run: completed (object in the bin), flawless, and why not."""
+    """One run: completed (object in the bin), flawless, and why not (``reasons``: fixed
+    phrases; ``slide`` in metres and ``tilt`` in degrees carry the amounts)."""
 
     object: str
     completed: bool
@@ -390,11 +391,11 @@ class GraspScene:
         if any(("gripper", "object") in c for c in descend):
             reasons.append("a finger hit the object on the way down")
         if slide > 0.005:
-            reasons.append(f"object slid {slide * 100:.1f} cm while the jaws closed")
+            reasons.append("object slid on the table while the jaws closed")
         if rose < 0.8 * lift:
             reasons.append("object slipped in the hand")
         if tilt > 20.0:
-            reasons.append(f"object turned {tilt:.0f} degrees in the hand")
+            reasons.append("object turned in the hand")
         if any(("object", "table") in c for c in lifted[len(lifted) // 3 :] + carried):
             reasons.append("object touched the table once lifted")
         if not inside:
