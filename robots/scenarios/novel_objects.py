@@ -368,13 +368,13 @@ class PlatformCrowd:
     def _answers(self, campaign_id: int, kind: str, expected: int) -> list[dict[str, Any]]:
         """Let the workers do every HIT, approve, and return the result rows."""
         busy = True
+        before = sum(w.submitted for w in self.workers)
         done = 0
         while busy:
             busy = False
             for worker in self.workers:
-                if worker.work(campaign_id, kind):
-                    busy = True
-                    done += 1
+                busy |= worker.work(campaign_id, kind)
+            done = sum(w.submitted for w in self.workers) - before
             self.say(f"{kind}: {done}/{expected} answers submitted", None)
         deadline = time.monotonic() + self.max_wait
         while True:
@@ -457,6 +457,7 @@ class PlatformCrowd:
             "answers": {k: {s: sum(t[s] for t in v) for s in v[0]} for k, v in tallies.items()},
             "shares": {k: shares(v) for k, v in tallies.items()},
             "unknown_pictures": sum(w.unknown_pictures for w in self.workers),
+            "refused_answers": sum(w.refused for w in self.workers),
         }
 
 

@@ -274,6 +274,9 @@ class GeometryWorker:
         )
         self.answers: dict[str, dict[str, int]] = {}
         self.unknown_pictures = 0
+        self.submitted = 0
+        self.refused = 0
+        self.stopped: set[int] = set()
 
     def _picture(self, url: str) -> NDArray[np.uint8]:
         from robots.sim.novel import pixels_key  # noqa: F401  (keeps the import local)
@@ -290,8 +293,9 @@ class GeometryWorker:
         return pixels_key(self._picture(url))
 
     def work(self, campaign_id: int, kind: str) -> bool:
-        """Accept the next HIT of the campaign and submit an answer; False when none."""
-        if not self.ready:
+        """Accept the next HIT of the campaign and submit an answer; False when there is
+        none (or the platform refused this worker's answer: the worker stops there)."""
+        if not self.ready or campaign_id in self.stopped:
             return False
         if "csrftoken" not in self.web.http.cookies:
             self.web.http.get(self.web.url("/hits/"), timeout=self.web.timeout)
@@ -307,8 +311,12 @@ class GeometryWorker:
             f"/hits/assignments/{found.group(1)}/submit/", {"answer": json.dumps(answer)}
         )
         tally = self.answers.setdefault(kind, dict.fromkeys(SKILLS, 0))
-        if response.ok:
-            tally[skill] += 1
+        if not response.ok:  # refused: stop here rather than meet the same HIT again
+            self.refused += 1
+            self.stopped.add(campaign_id)
+            return False
+        tally[skill] += 1
+        self.submitted += 1
         return True
 
     def _answer(self, kind: str, page: str, skill: str) -> dict[str, Any] | None:

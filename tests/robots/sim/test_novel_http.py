@@ -72,6 +72,7 @@ def test_the_scenario_runs_through_the_platform_and_grasps(novel_server, tmp_pat
         assert statuses == {"approved"}
     assert report["crowd"]["workers"] == 3
     assert report["crowd"]["unknown_pictures"] == 0  # workers recognised every picture
+    assert report["crowd"]["refused_answers"] == 0
     assert report["group"]["clusters"] >= 1
     graded = [o for o in report["models"] if o.get("model")]
     assert graded and all(len(o["candidates"]) == 16 for o in graded)
