@@ -3,6 +3,7 @@ simulated people's answers, grasping in physics and a small pipeline run."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import random
@@ -276,6 +277,7 @@ def test_a_small_in_process_run_makes_clusters_graded_candidates_and_grasps(tmp_
     from robots.scenarios.novel_objects import PAPER, grasp_experiment
 
     report = grasp_experiment(seed=1, quick=True, out_dir=tmp_path)
+    json.dumps(report)  # JSON-ready as it is (reproduce and run_scenario write it)
     assert report["blur_filter"]["blurred_kept"] == 0
     assert report["group"]["clusters"] >= 2
     assert all(size >= 5 for size in report["group"]["sizes"])
