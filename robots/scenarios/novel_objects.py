@@ -741,8 +741,11 @@ def _mean(values: Sequence[float | None]) -> float | None:
 def _label(image: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.ndarray:
     out = np.ascontiguousarray(image.copy())
     cv2.rectangle(out, (0, 0), (out.shape[1] - 1, out.shape[0] - 1), colour, 3)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.35, 1)
+    cv2.rectangle(out, (3, 3), (7 + width, 8 + height), (30, 30, 30), -1)
+    cv2.putText(
+        out, text, (5, 5 + height), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA
+    )
     return out
 
 
@@ -841,17 +844,18 @@ def write_pngs(
     paper = [report["paper"]["completed"], report["paper"]["flawless"]]
     ours = [report["ours"]["completed"] or 0.0, report["ours"]["flawless"] or 0.0]
     x = np.arange(2)
-    ax.bar(
-        x - 0.18, paper, 0.36, label=f"seed 002 ({report['paper']['runs']} runs)", color="#888888"
-    )
-    ax.bar(
-        x + 0.18, ours, 0.36, label=f"simulation ({report['ours']['runs']} runs)", color="#2a9d8f"
-    )
+    base = report["random_model_baseline"]
+    randomly = [base["completed"] or 0.0, base["flawless"] or 0.0]
+    runs = (report["paper"]["runs"], report["ours"]["runs"], base["runs"])
+    ax.bar(x - 0.27, paper, 0.26, label=f"seed 002 ({runs[0]} runs)", color="#888888")
+    ax.bar(x, ours, 0.26, label=f"crowd-chosen model ({runs[1]} runs)", color="#2a9d8f")
+    ax.bar(x + 0.27, randomly, 0.26, label=f"random candidate ({runs[2]} runs)", color="#e9c46a")
     ax.set_xticks(x, names)
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, 1.35)
+    ax.set_yticks([0, 0.2, 0.4, 0.6, 0.8, 1.0])
     ax.set_ylabel("share of grasp runs")
-    ax.legend(fontsize=8)
-    ax.set_title("Grasping novel objects with crowd-selected models", fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", ncol=2)
+    ax.set_title("Grasping novel objects: the paper vs the simulation", fontsize=10)
     fig.tight_layout()
     fig.savefig(out_dir / "rates.png", dpi=110)
     plt.close(fig)
