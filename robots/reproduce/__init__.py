@@ -28,6 +28,7 @@ EXPERIMENTS: dict[str, Experiment] = {
     "seed001-bottles": seed001.bottles,
     "seed001-cm": seed001.matching_constant,
     "seed002-table1": seed002.table1,
+    "seed002-grasp": seed002.grasp,
 }
 
 DEFAULT_OUT = Path("var/reproduce")

@@ -233,3 +233,42 @@ def table1(
             "model evaluation rank correlation >= 0.7 / 0.2; trivial work bad",
         ],
     )
+
+
+def grasp(
+    *, seed: int, quick: bool, out_dir: Path, progress: Progress, crowd: str = "calibrated"
+) -> Outcome:
+    """Seed 002 §IV: grasp task completion and flawless execution with the crowd-selected
+    models (the novel-object pipeline of :mod:`robots.scenarios.novel_objects`, answers
+    merged in process)."""
+    from robots.scenarios.novel_objects import grasp_experiment
+
+    progress("grasp: capture, outlines, groups, 16 hulls per object, grades, grasps")
+    figures = out_dir / "seed002-grasp"
+    r = grasp_experiment(seed, quick, out_dir=figures, mix="harsh" if crowd == "harsh" else "paper")
+    paper, ours, baseline = r["paper"], r["ours"], r["random_model_baseline"]
+    rows = [
+        Row("task completion", 100 * paper["completed"], round(100 * ours["completed"], 1), "%"),
+        Row("flawless execution", 100 * paper["flawless"], round(100 * ours["flawless"], 1), "%"),
+        Row("grasp runs", paper["runs"], ours["runs"]),
+        Row("models built (objects)", paper["models"], ours["models"]),
+        Row("unusable (best grade under 6)", paper["unusable"], ours["unusable"]),
+        Row(
+            "flawless with a random candidate (no grading)",
+            None,
+            round(100 * baseline["flawless"], 1),
+            "%",
+        ),
+    ]
+    files = sorted(str(p) for p in figures.glob("*.png"))
+    return Outcome(
+        "seed002-grasp",
+        "grasping novel objects with the crowd-selected 3D models (seed 002 §IV)",
+        rows,
+        data={
+            k: r[k]
+            for k in ("paper", "ours", "difference", "random_model_baseline", "failure_reasons")
+        },
+        files=files,
+        assumptions=[*r.get("notes", []), "workers in seed 002 Table I's shares (calibration)"],
+    )

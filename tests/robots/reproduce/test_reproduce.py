@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 from django.core.management import CommandError, call_command
@@ -28,9 +29,7 @@ def test_each_experiment_runs_quick_and_writes_its_figure(name, tmp_path):
     assert {"name", "title", "rows", "assumptions", "data"} <= data.keys()
     assert all({"metric", "paper", "ours", "difference"} <= r.keys() for r in data["rows"])
     pngs = [f for f in outcome.files if f.endswith(".png")]
-    assert pngs and all(
-        (tmp_path / p.rsplit("/", 1)[-1]).read_bytes()[:4] == b"\x89PNG" for p in pngs
-    )
+    assert pngs and all(Path(p).read_bytes()[:4] == b"\x89PNG" for p in pngs)
     table = format_table(outcome)
     assert "paper" in table and "ours" in table and "difference" in table
 
