@@ -46,6 +46,10 @@ def beat_schedule() -> dict[str, dict]:
             "task": "webhooks.sweep",
             "schedule": float(settings.WEBHOOK_SWEEP_SECONDS),
         },
+        "learning: move open imitation requests on": {
+            "task": "learning.imitation_advance",
+            "schedule": float(settings.IMITATION_ADVANCE_SECONDS),
+        },
         "jobs: return robot jobs with an expired lease to pending": {
             "task": "jobs.requeue_expired",
             "schedule": float(settings.ROBOT_JOB_SWEEP_SECONDS),

@@ -447,6 +447,23 @@ APP_SETTINGS: list[Setting] = [
         minimum=60,
         group="Learning",
     ),
+    Setting(
+        "IMITATION_LEARNED_DIFFICULTY",
+        bool,
+        True,
+        "Let the d candidate of an imitation request use the robot's learned difficulty when it beat the hand-set d on held-out builds (lower log-loss and higher AUC); off: always the hand-set d.",
+        env="IMITATION_LEARNED_DIFFICULTY",
+        group="Learning",
+    ),
+    Setting(
+        "IMITATION_ADVANCE_SECONDS",
+        float,
+        15.0,
+        "Beat period of the task that moves open imitation requests on (approves answers, posts rate HITs, trains, finds candidates, notes finished builds).",
+        env="IMITATION_ADVANCE_SECONDS",
+        minimum=1,
+        group="Learning",
+    ),
     # robot jobs
     Setting(
         "ROBOT_JOB_LEASE_SECONDS",

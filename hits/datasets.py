@@ -2,7 +2,8 @@
 
 - :func:`demonstrations`: every approved answer of a ``build`` campaign is one
   :class:`Demonstration` (grid, class, part name per colour, source, worker) — seed 000
-  §IV-A. Nothing is averaged: each model is one training example.
+  §IV-A. Nothing is averaged: each model is one training example. ``specified`` keeps
+  the answers of fully (``"full"``) or partially (``"partial"``) specified campaigns only.
 - :func:`satisfaction_scores`: the approved ``rate`` answers, per rated model id (normally a
   ``Demonstration.key``), averaged into the crowd-satisfaction score of seed 000 eq. 3:
   mean rating 1..5, normalised ``(mean - 1) / 4`` in [0, 1], and the number of ratings.
@@ -22,6 +23,8 @@ import json
 import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
+
+from django.db.models import Q
 
 from hits.exports import spreadsheet_safe
 from hits.kinds import KindValidationError
@@ -67,6 +70,9 @@ def demonstration_key(assignment_id: int) -> str:
     return f"assignment:{assignment_id}"
 
 
+SPECIFIED = ("full", "partial")
+
+
 def _approved(kind: str, campaign_ids: Sequence[int] | None):
     qs = Assignment.objects.filter(status=APPROVED, hit__campaign__kind=kind)
     if campaign_ids is not None:
@@ -74,12 +80,32 @@ def _approved(kind: str, campaign_ids: Sequence[int] | None):
     return qs.order_by("id")
 
 
-def demonstrations(*, campaign_ids: list[int] | None = None) -> list[Demonstration]:
+def _specified(qs, specified: str | None):
+    """Only the answers of fully or partially specified campaigns (``None``: both).
+
+    A build config is stored cleaned, with ``specified`` filled in; a config without it
+    (written by hand) counts as fully specified, the kind's default.
+    """
+    if specified is None:
+        return qs
+    if specified not in SPECIFIED:
+        raise ValueError(f"specified must be one of {SPECIFIED} or None, got {specified!r}")
+    chosen = Q(hit__campaign__config__specified=specified)
+    if specified == "full":
+        chosen |= ~Q(hit__campaign__config__has_key="specified")
+    return qs.filter(chosen)
+
+
+def demonstrations(
+    *, campaign_ids: list[int] | None = None, specified: str | None = None
+) -> list[Demonstration]:
     """The demonstration dataset: approved build answers, oldest first.
 
-    ``campaign_ids`` limits it to those campaigns (``None``: every build campaign).
+    ``campaign_ids`` limits it to those campaigns (``None``: every build campaign);
+    ``specified`` to fully (``"full"``) or partially (``"partial"``) specified campaigns
+    (``None``: both).
     """
-    rows = _approved(BUILD, campaign_ids).values_list(
+    rows = _specified(_approved(BUILD, campaign_ids), specified).values_list(
         "id",
         "answer",
         "worker_id",

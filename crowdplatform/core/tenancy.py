@@ -73,6 +73,8 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "tilegame.playerstats": PLATFORM,
     "tilegame.honeypotresult": PLATFORM,
     "learning.goalmodelversion": SHARED,
+    "learning.imitationrequest": ("client:client", "user:owner"),
+    "learning.difficultymodel": ("client:client",),
     "jobs.robotjob": ("client:client",),
 }
 

@@ -152,9 +152,11 @@ def job_claim(
     kinds: list[str] | None = None,
     token: RobotToken | None = None,
     now: datetime | None = None,
+    job_ids: list[int] | None = None,
 ) -> list[RobotJob]:
     """Claim up to ``limit`` of the oldest pending jobs of ``client`` (of ``kinds``, if
-    given) under a lease; returns them (an empty list when none is pending).
+    given; among ``job_ids``, if given: the platform's own simulated robot claims the one
+    job it was asked to do) under a lease; returns them (an empty list when none is pending).
 
     Idempotent: when jobs are already attributed to ``claim_id`` they are returned as
     they are now and nothing more is claimed. Each claim counts as an attempt of its jobs.
@@ -173,6 +175,8 @@ def job_claim(
         pending = RobotJob.objects.filter(client=client, status=S.PENDING)
         if kinds:
             pending = pending.filter(kind__in=kinds)
+        if job_ids is not None:
+            pending = pending.filter(pk__in=job_ids)
         ids = list(
             pending.order_by("created_at", "id")
             .select_for_update(skip_locked=True)

@@ -6,12 +6,12 @@ from django.contrib import admin, messages
 from django.db.models import BooleanField, Case, Value, When
 from django.http import HttpResponseRedirect
 from django.urls import path, reverse
-from django.utils.html import format_html
+from django.utils.html import format_html, format_html_join
 from django.views.decorators.http import require_POST
 
 from crowdplatform.core.tenancy import TenantAdminMixin
 from robots.learning import selectors, services
-from robots.learning.models import GoalModelVersion
+from robots.learning.models import DifficultyModel, GoalModelVersion, ImitationRequest
 
 
 def _pct(value) -> str:
@@ -32,13 +32,14 @@ class GoalModelVersionAdmin(TenantAdminMixin, admin.ModelAdmin):
         "campaigns",
         "trained_at",
     )
-    list_filter = ("status", "source")
+    list_filter = ("status", "source", "specified")
     ordering = ("-version",)
     exclude = ("parameters",)
     readonly_fields = (
         "version",
         "status",
         "source",
+        "specified",
         "campaign_ids",
         "synthetic",
         "training_size",
@@ -175,4 +176,82 @@ class GoalModelVersionAdmin(TenantAdminMixin, admin.ModelAdmin):
                 campaign_ids=obj.campaign_ids,
                 source=obj.source,
                 synthetic=obj.synthetic,
+                specified=obj.specified,
             )
+
+
+# ------------------------------------------------------------------ imitation requests
+@admin.register(ImitationRequest)
+class ImitationRequestAdmin(TenantAdminMixin, admin.ModelAdmin):
+    """The seven steps of each user's request, read-only: the user moves it on from
+    their page, the robot's work does the rest."""
+
+    list_display = ("id", "class_name", "client", "owner", "status", "chosen", "created_at")
+    list_filter = ("status", "builder", "chosen")
+    search_fields = ("class_name",)
+    readonly_fields = (
+        "owner",
+        "client",
+        "status",
+        "model",
+        "class_name",
+        "part_names",
+        "distractors",
+        "demos_per_class",
+        "raters_per_hit",
+        "practice_builds",
+        "builder",
+        "build_campaign",
+        "rate_campaign",
+        "goal_model",
+        "difficulty_model",
+        "candidates_drawn",
+        "chosen",
+        "job",
+        "history",
+        "error",
+        "created_at",
+        "updated_at",
+    )
+    exclude = ("grid", "inference", "candidates")
+
+    @admin.display(description="the user's model")
+    def model(self, obj: ImitationRequest) -> str:
+        from hits.kinds.build import grid_html
+
+        return grid_html(obj.grid)
+
+    @admin.display(description="candidates")
+    def candidates_drawn(self, obj: ImitationRequest) -> str:
+        from hits.kinds.build import grid_html
+
+        found = (obj.candidates or {}).get("candidates") or []
+        if not found:
+            return "—"
+        return format_html_join(
+            "",
+            '<div style="display:inline-block;margin-right:1em;text-align:center">{}<br>{}</div>',
+            ((grid_html(c["grid"]), c["score"]) for c in found),
+        )
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False
+
+
+@admin.register(DifficultyModel)
+class DifficultyModelAdmin(TenantAdminMixin, admin.ModelAdmin):
+    """Each robot's learned difficulty and how it did against the hand-set d."""
+
+    list_display = ("client", "n_builds", "failure_rate", "wins", "created_at")
+    list_filter = ("wins",)
+    readonly_fields = ("client", "n_builds", "failure_rate", "comparison", "wins", "created_at")
+    exclude = ("parameters",)
+
+    def has_add_permission(self, request) -> bool:
+        return False
+
+    def has_change_permission(self, request, obj=None) -> bool:
+        return False

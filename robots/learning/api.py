@@ -137,6 +137,7 @@ class TrainView(APIView):
                 )
         version = services.goal_model_training_request(
             campaign_ids=campaign_ids,
+            specified=incoming.validated_data["specified"],
             requested_by=None if robot_client_of(request) else request.user,
             requested_by_client=robot_client_of(request),
         )

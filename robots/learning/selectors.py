@@ -118,6 +118,25 @@ def goal_model_load(version: GoalModelVersion) -> GoalModel:
     return _models.get_or_build(_cache_key(version), build)
 
 
+def trained_on(version: GoalModelVersion) -> dict[str, Any]:
+    """What a version learned from, as ``/infer/`` and ``/candidates/`` report it."""
+    return {
+        "source": version.source,
+        "specified": None if version.source == GoalModelVersion.Source.SYNTHETIC else version.specified,
+        "campaign_ids": version.campaign_ids,
+        "training_size": version.training_size,
+    }
+
+
+def ready_version(version_id: int) -> GoalModelVersion | None:
+    """A ``ready`` version by id (large columns not loaded), or None."""
+    return (
+        GoalModelVersion.objects.filter(pk=version_id, status=GoalModelVersion.Status.READY)
+        .defer(*LARGE_FIELDS)
+        .first()
+    )
+
+
 def serving_goal_model() -> tuple[GoalModelVersion, GoalModel] | None:
     """``(version, model)`` of the serving version, or None while nothing is trained."""
     version = serving_version()
@@ -127,9 +146,18 @@ def serving_goal_model() -> tuple[GoalModelVersion, GoalModel] | None:
 
 
 # ------------------------------------------------------------------ the data
-def approved_demonstrations(*, campaign_ids: list[int] | None = None) -> list[Any]:
-    """Approved build answers as ``hits.datasets.Demonstration`` objects."""
-    return list(datasets.demonstrations(campaign_ids=campaign_ids))
+def approved_demonstrations(
+    *, campaign_ids: list[int] | None = None, specified: str | None = "full"
+) -> list[Any]:
+    """Approved build answers as ``hits.datasets.Demonstration`` objects: those of fully
+    specified campaigns by default (seed 000 §IV-B), ``"partial"`` ones or both (``None``)
+    only when asked."""
+    return list(datasets.demonstrations(campaign_ids=campaign_ids, specified=specified))
+
+
+def specified_filter(specified: str) -> str | None:
+    """``GoalModelVersion.specified`` as :func:`hits.datasets.demonstrations` takes it."""
+    return None if specified == GoalModelVersion.Specified.ANY else specified
 
 
 def unknown_build_campaigns(campaign_ids: list[int]) -> list[int]:
@@ -160,7 +188,9 @@ def training_set_of(version: GoalModelVersion) -> TrainingSet:
             n_per_class=int(args["n_per_class"]), random_state=int(args["random_state"])
         )
     return training_set_from_demonstrations(
-        approved_demonstrations(campaign_ids=version.campaign_ids)
+        approved_demonstrations(
+            campaign_ids=version.campaign_ids, specified=specified_filter(version.specified)
+        )
     )
 
 
@@ -276,3 +306,146 @@ def pool_satisfaction(
         return values, counts
 
     return _satisfaction.get_or_build((*_cache_key(version), token), build)
+
+
+# ------------------------------------------------------------- imitation requests
+STEP_TITLES = (
+    "You built and labelled a model",
+    "The robot asks the crowd for demonstrations",
+    "Approved answers are rated by the crowd",
+    "The robot trains its goal model",
+    "The robot infers your goal",
+    "Three candidates: you pick one",
+    "The robot builds it",
+)
+#: The step (1..7) a status is working on; DONE is past the last one.
+_STEP_OF = {"collecting": 2, "rating": 3, "training": 4, "choosing": 6, "building": 7, "done": 8}
+
+
+def robots_of(user: Any):
+    """The active robot clients a person owns (whom they may act for)."""
+    from crowdplatform.accounts.models import RobotClient
+
+    if not getattr(user, "is_authenticated", False):
+        return RobotClient.objects.none()
+    return RobotClient.objects.filter(owner=user, is_active=True).order_by("name")
+
+
+def imitation_requests_of(user: Any):
+    from robots.learning.models import ImitationRequest
+
+    return ImitationRequest.objects.filter(owner=user).select_related("client")
+
+
+def imitation_request_of(user: Any, pk: int):
+    """The user's request ``pk`` or None (another person's request looks the same)."""
+    return imitation_requests_of(user).filter(pk=pk).first()
+
+
+def _step_reached(request: Any) -> int:
+    if request.status != "failed":
+        return _STEP_OF[request.status]
+    reached = [_STEP_OF[s] for s in (request.history or {}) if s in _STEP_OF]
+    return max(reached, default=2)
+
+
+def _campaign_state(campaign: Any) -> dict[str, Any] | None:
+    if campaign is None:
+        return None
+    from hits.selectors import progress_of
+
+    return {
+        "id": campaign.pk,
+        "title": campaign.title,
+        "status": campaign.status,
+        "progress": progress_of(campaign),
+    }
+
+
+def imitation_state(request: Any) -> dict[str, Any]:
+    """Everything the user's page shows (and the scenario reads), as JSON-ready data."""
+    from robots.jobs.models import RobotJob
+
+    reached = _step_reached(request)
+    failed = request.status == "failed"
+    steps = []
+    for n, title in enumerate(STEP_TITLES, start=1):
+        if n < reached or (n == 5 and reached == 6):
+            state = "done"
+        elif n == reached:
+            state = "failed" if failed else "current"
+        else:
+            state = "waiting"
+        steps.append({"n": n, "title": title, "state": state})
+    version = None
+    if request.goal_model_id:
+        v = GoalModelVersion.objects.defer(*LARGE_FIELDS).filter(pk=request.goal_model_id).first()
+        if v is not None:
+            held = (v.metrics or {}).get("held_out") or {}
+            version = {
+                "version": v.version,
+                "status": v.status,
+                "trained_on": trained_on(v),
+                "held_out_class_accuracy": held.get("class"),
+                "error": v.error,
+            }
+    practice = None
+    if request.practice_builds:
+        jobs = RobotJob.objects.filter(
+            client_id=request.client_id, key__startswith=f"imitation:{request.pk}:practice:"
+        )
+        practice = {
+            "asked": request.practice_builds,
+            "dispatched": jobs.count(),
+            "finished": jobs.filter(status__in=RobotJob.FINISHED).count(),
+        }
+    job = None
+    if request.job_id:
+        j = RobotJob.objects.filter(pk=request.job_id).first()
+        if j is not None:
+            outcome = j.outcome or {}
+            job = {
+                "id": j.pk,
+                "status": j.status,
+                "progress": j.progress,
+                "outcome": {k: v for k, v in outcome.items() if k != "blocks"},
+                "blocks": outcome.get("blocks", []),
+                "has_render": isinstance(outcome.get("render_image_id"), int),
+            }
+    difficulty = None
+    if request.difficulty_model_id:
+        dm = request.difficulty_model
+        difficulty = {
+            "n_builds": dm.n_builds,
+            "failure_rate": dm.failure_rate,
+            "wins": dm.wins,
+            "learned": (dm.comparison or {}).get("learned"),
+            "hand_set": (dm.comparison or {}).get("hand_set"),
+            "constant": (dm.comparison or {}).get("constant"),
+        }
+    inference = request.inference or None
+    return {
+        "id": request.pk,
+        "status": request.status,
+        "status_label": request.get_status_display(),
+        "step": min(reached, 7),
+        "steps": steps,
+        "robot": {"id": request.client_id, "name": request.client.name},
+        "builder": request.builder,
+        "grid": request.grid,
+        "class_name": request.class_name,
+        "part_names": request.part_names,
+        "distractors": request.distractors,
+        "build_campaign": _campaign_state(request.build_campaign),
+        "rate_campaign": _campaign_state(request.rate_campaign),
+        "goal_model": version,
+        "practice": practice,
+        "inference": inference,
+        "candidates": (request.candidates or {}).get("candidates"),
+        "candidate_class": (request.candidates or {}).get("class_name"),
+        "chosen": request.chosen or None,
+        "job": job,
+        "difficulty": difficulty,
+        "error": request.error,
+        "history": request.history,
+    }

@@ -113,6 +113,16 @@ class CandidatesRequestSerializer(RejectUnknownFields, serializers.Serializer):
     )
 
 
+@extend_schema_field(
+    {
+        "oneOf": [{"type": "string", "enum": list(GoalModelVersion.Specified.values)}],
+        "description": "full (default), partial or any",
+    }
+)
+class SpecifiedChoiceField(serializers.ChoiceField):
+    pass
+
+
 class TrainRequestSerializer(RejectUnknownFields, serializers.Serializer):
     campaign_ids = serializers.ListField(
         child=serializers.IntegerField(min_value=1),
@@ -121,9 +131,39 @@ class TrainRequestSerializer(RejectUnknownFields, serializers.Serializer):
         max_length=1000,
         help_text="Staff only: build campaigns to train on. Omitted: all build campaigns.",
     )
+    specified = SpecifiedChoiceField(
+        choices=GoalModelVersion.Specified.values,
+        required=False,
+        default=GoalModelVersion.Specified.FULL,
+        help_text=(
+            "Which build answers to learn from: full (fully specified HITs, the default; "
+            "seed 000 uses only system-specified data), partial, or any."
+        ),
+    )
 
 
 # ------------------------------------------------------------------ responses
+class TrainedOnSerializer(serializers.Serializer):
+    """What the model that answered learned from."""
+
+    source = serializers.CharField(
+        help_text="approved: approved build answers; synthetic: generated demonstrations"
+    )
+    specified = serializers.CharField(
+        allow_null=True,
+        help_text=(
+            "approved versions: full (fully specified answers only, the default), partial "
+            "or any; null for synthetic versions"
+        ),
+    )
+    campaign_ids = serializers.ListField(
+        child=serializers.IntegerField(),
+        allow_null=True,
+        help_text="build campaigns it learned from (null: every build campaign)",
+    )
+    training_size = serializers.IntegerField(help_text="demonstrations it was fitted on")
+
+
 InferMpeSerializer = type(
     "InferMpeSerializer",
     (serializers.Serializer,),
@@ -143,6 +183,7 @@ InferResponseSerializer = type(
     (serializers.Serializer,),
     {
         "model_version": serializers.IntegerField(),
+        "trained_on": TrainedOnSerializer(),
         "class": serializers.DictField(child=serializers.FloatField()),
         "parts": serializers.DictField(
             child=serializers.DictField(child=serializers.FloatField()),
@@ -168,10 +209,14 @@ class CandidateSerializer(serializers.Serializer):
     satisfaction = serializers.FloatField(help_text="normalised 0..1; 0.5 when unrated")
     ratings = serializers.IntegerField(help_text="number of crowd ratings (0 = unrated)")
     visual_distance = serializers.IntegerField(help_text="differing cells, best translation")
+    difficulty_source = serializers.CharField(
+        help_text="hand_set: seed 000's d chose it; learned: the robot's learned difficulty"
+    )
 
 
 class CandidatesResponseSerializer(serializers.Serializer):
     model_version = serializers.IntegerField()
+    trained_on = TrainedOnSerializer()
     class_name = serializers.CharField()
     class_inferred = serializers.BooleanField()
     class_probability = serializers.FloatField(allow_null=True)
@@ -203,10 +248,21 @@ class VersionSourceField(serializers.CharField):
     pass
 
 
+@extend_schema_field(
+    _inline_enum(
+        list(GoalModelVersion.Specified.values),
+        "full: fully specified build answers only (the default); partial; any: both",
+    )
+)
+class VersionSpecifiedField(serializers.CharField):
+    pass
+
+
 class GoalModelVersionSerializer(serializers.ModelSerializer):
     serving = serializers.SerializerMethodField()
     status = VersionStatusField(read_only=True)
     source = VersionSourceField(read_only=True)
+    specified = VersionSpecifiedField(read_only=True)
 
     class Meta:
         model = GoalModelVersion
@@ -216,6 +272,7 @@ class GoalModelVersionSerializer(serializers.ModelSerializer):
             "status",
             "serving",
             "source",
+            "specified",
             "campaign_ids",
             "training_size",
             "metrics",

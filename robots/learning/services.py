@@ -32,7 +32,7 @@ from crowdplatform.celery import app as celery_app
 from crowdplatform.core.grid import COLOURS
 from crowdplatform.webhooks.services import delivery_create
 from robots.imitation.goal_model import parse_missing
-from robots.imitation.search import SCORES, difficulty, rank, visual_distance
+from robots.imitation.search import SCORE_WEIGHTS, SCORES, difficulty, rank, visual_distance
 from robots.learning import selectors
 from robots.learning.models import GoalModelVersion
 from robots.learning.training import (
@@ -110,19 +110,33 @@ def _abandon_stale() -> None:
     )
 
 
+def _specified_check(specified: str) -> str:
+    if specified not in GoalModelVersion.Specified.values:
+        raise ValueError(
+            f"specified must be one of {', '.join(GoalModelVersion.Specified.values)}"
+        )
+    return specified
+
+
 def goal_model_training_request(
     *,
     campaign_ids: Iterable[int] | None = None,
     source: str = GoalModelVersion.Source.APPROVED,
     synthetic: dict[str, int] | None = None,
+    specified: str = GoalModelVersion.Specified.FULL,
     requested_by: Any = None,
     requested_by_client: Any = None,
 ) -> GoalModelVersion:
     """Create a version in status ``training`` and enqueue its training after commit.
 
+    ``specified``: approved versions learn from fully specified build answers unless
+    asked otherwise (``"partial"`` or ``"any"``; seed 000 §IV-B uses system-specified
+    data only).
+
     Idempotent-ish: while a version with the same source and campaigns is still training,
     that version is returned instead of queueing a second identical run.
     """
+    specified = _specified_check(specified)
     ids = _campaign_ids(campaign_ids)
     if source == GoalModelVersion.Source.SYNTHETIC:
         synthetic = {**DEFAULT_SYNTHETIC, **(synthetic or {})}
@@ -131,7 +145,7 @@ def goal_model_training_request(
         synthetic = None
     _abandon_stale()
     for pending in GoalModelVersion.objects.filter(
-        status=GoalModelVersion.Status.TRAINING, source=source
+        status=GoalModelVersion.Status.TRAINING, source=source, specified=specified
     ).defer("parameters"):
         if pending.campaign_ids == ids and pending.synthetic == synthetic:
             return pending
@@ -139,6 +153,7 @@ def goal_model_training_request(
         source=source,
         campaign_ids=ids,
         synthetic=synthetic,
+        specified=specified,
         requested_by=requested_by if getattr(requested_by, "pk", None) else None,
     )
     if requested_by_client is not None:
@@ -219,6 +234,8 @@ def goal_model_version_train(*, version_id: int) -> GoalModelVersion | None:
         raise
     else:
         metrics["source"] = version.source
+        if version.source == GoalModelVersion.Source.APPROVED:
+            metrics["specified"] = version.specified
         if pool is not None:
             metrics["candidate_pool"] = {"demonstrations": len(data), "bytes": len(pool)}
         with transaction.atomic():
@@ -243,9 +260,11 @@ def goal_model_train(
     campaign_ids: Iterable[int] | None = None,
     source: str = GoalModelVersion.Source.APPROVED,
     synthetic: dict[str, int] | None = None,
+    specified: str = GoalModelVersion.Specified.FULL,
     requested_by: Any = None,
 ) -> GoalModelVersion:
-    """Train a new version now, in this process, and return it (status ``ready``).
+    """Train a new version now, in this process, and return it (status ``ready``);
+    ``specified`` as in :func:`goal_model_training_request`.
 
     Raises
     ------
@@ -262,6 +281,7 @@ def goal_model_train(
         source=source,
         campaign_ids=ids,
         synthetic=synthetic,
+        specified=_specified_check(specified),
         requested_by=requested_by if getattr(requested_by, "pk", None) else None,
     )
     trained = goal_model_version_train(version_id=version.pk)
@@ -273,7 +293,10 @@ def goal_model_train(
 
 
 # ------------------------------------------------------------------ inference
-def _serving() -> tuple[GoalModelVersion, Any]:
+def _serving(version: GoalModelVersion | None = None) -> tuple[GoalModelVersion, Any]:
+    """The serving version and its model, or ``version`` (a ready one) and its model."""
+    if version is not None:
+        return version, selectors.goal_model_load(version)
     serving = selectors.serving_goal_model()
     if serving is None:
         raise NoServingModel(
@@ -283,12 +306,19 @@ def _serving() -> tuple[GoalModelVersion, Any]:
     return serving
 
 
-def goal_infer(*, grid: Iterable[int], missing: Iterable[int | str] = ()) -> dict[str, Any]:
-    """Class and part-name marginals and the MPE of one grid under the serving model.
+def goal_infer(
+    *,
+    grid: Iterable[int],
+    missing: Iterable[int | str] = (),
+    version: GoalModelVersion | None = None,
+) -> dict[str, Any]:
+    """Class and part-name marginals and the MPE of one grid under the serving model
+    (or under ``version``, a ready one: an imitation request uses its own).
 
     ``missing`` colours have their blocks ignored (missing-part prediction).
+    ``trained_on`` says what the model learned from (source, specified, size).
     """
-    version, model = _serving()
+    version, model = _serving(version)
     x = np.asarray(list(grid), dtype=np.int64).reshape(1, 81)
     mask = parse_missing(list(missing))
     missing_names = [c for c, m in zip(COLOURS, mask, strict=True) if m]
@@ -296,6 +326,7 @@ def goal_infer(*, grid: Iterable[int], missing: Iterable[int | str] = ()) -> dic
     explanation = model.mpe(x, missing=missing_names)[0]
     return {
         "model_version": version.version,
+        "trained_on": selectors.trained_on(version),
         "class": named(proba["class"][0], model.classes_.tolist()),
         "parts": {
             colour: named(proba["parts"][k][0], model.part_names_[k].tolist())
@@ -310,8 +341,20 @@ def goal_infer(*, grid: Iterable[int], missing: Iterable[int | str] = ()) -> dic
     }
 
 
-def candidates_find(*, grid: Iterable[int], class_name: str | None = None) -> dict[str, Any]:
+def candidates_find(
+    *,
+    grid: Iterable[int],
+    class_name: str | None = None,
+    version: GoalModelVersion | None = None,
+    learned_difficulty: Any = None,
+) -> dict[str, Any]:
     """The scenario's three candidates for the user's model ``grid`` (seed 000, §IV-C).
+
+    ``version``: a ready version to search instead of the serving one.
+    ``learned_difficulty``: a fitted :class:`robots.sim.difficulty.LearnedDifficulty`;
+    the ``d`` candidate is then the argmin of the learned P(failure) instead of the
+    hand-set d (sd and vd keep the hand-set d). Each candidate says which difficulty
+    chose it (``difficulty_source``).
 
     Among the serving version's demonstrations of ``class_name`` (inferred as the most
     probable class of ``grid`` when not given), the argmin of each score: ``d``
@@ -324,11 +367,14 @@ def candidates_find(*, grid: Iterable[int], class_name: str | None = None) -> di
     were stored searches its demonstrations as read now
     (:func:`candidates_find_without_pool`); both give the same answer on the same data.
     """
-    version, model = _serving()
+    version, model = _serving(version)
     z, class_name, inferred_probability = _goal_class(model, grid, class_name)
     pool = selectors.stored_candidate_pool(version)
     if pool is None:
-        return _candidates_from_demonstrations(version, z, class_name, inferred_probability)
+        found = _candidates_from_demonstrations(version, z, class_name, inferred_probability)
+        if learned_difficulty is not None:
+            raise ValueError("learned difficulty needs a version with a stored candidate pool")
+        return found
     rows = pool.rows_of(class_name)
     if rows.size == 0:
         raise _no_demonstrations(version, class_name, pool.class_names.tolist())
@@ -346,16 +392,63 @@ def candidates_find(*, grid: Iterable[int], class_name: str | None = None) -> di
             "satisfaction": c.satisfaction,
             "ratings": int(rated[c.row]),
             "visual_distance": c.visual_distance,
+            "difficulty_source": "hand_set",
         }
         for c in answer.candidates
     ]
+    if learned_difficulty is not None:
+        candidates[0] = _learned_d_candidate(pool, rows, z, satisfaction, rated, learned_difficulty)
     return {
         "model_version": version.version,
+        "trained_on": selectors.trained_on(version),
         "class_name": class_name,
         "class_inferred": inferred_probability is not None,
         "class_probability": inferred_probability,
         "pool_size": int(rows.size),
         "candidates": candidates,
+    }
+
+
+def _learned_d_candidate(
+    pool: Any, rows: np.ndarray, z: np.ndarray, satisfaction: Any, rated: Any, learned: Any
+) -> dict[str, Any]:
+    """The ``d`` candidate chosen by the learned difficulty: the class's demonstration
+    with the lowest predicted P(failure) (first of equal minima); its scores are still
+    reported with the hand-set d, next to ``learned_difficulty``."""
+    grids = pool.grids[rows].astype(np.int64)
+    p_fail = np.asarray(learned.difficulty(grids), dtype=np.float64)
+    i = int(np.argmin(p_fail))
+    row = int(rows[i])
+    grid_i = grids[i]
+    d = float(pool.difficulty[row])
+    v = int(visual_distance(grid_i[None, :], z)[0])
+    n_total = int(np.count_nonzero(grid_i)) + int(np.count_nonzero(z))
+    w_d, w_s = SCORE_WEIGHTS["sd"]
+    w_dv, w_v = SCORE_WEIGHTS["vd"]
+    sat = float(satisfaction[row])
+    return {
+        "score": "d",
+        "key": pool.key(row),
+        "grid": grid_i.tolist(),
+        "class_name": str(pool.class_names[pool.class_ids[row]]),
+        "part_names": dict(
+            zip(
+                COLOURS,
+                (str(pool.part_names[k][pool.part_ids[row, k]]) for k in range(len(COLOURS))),
+                strict=True,
+            )
+        ),
+        "scores": {
+            "d": d,
+            "sd": w_d * d + w_s * (1.0 - sat),
+            "vd": w_dv * d + w_v * (v / max(n_total, 1)),
+        },
+        "difficulty": d,
+        "satisfaction": sat,
+        "ratings": int(rated[row]),
+        "visual_distance": v,
+        "difficulty_source": "learned",
+        "learned_difficulty": float(p_fail[i]),
     }
 
 
@@ -421,10 +514,12 @@ def _candidates_from_demonstrations(
                 "satisfaction": float(satisfaction[i]),
                 "ratings": int(rated[i]),
                 "visual_distance": int(v[i]),
+                "difficulty_source": "hand_set",
             }
         )
     return {
         "model_version": version.version,
+        "trained_on": selectors.trained_on(version),
         "class_name": class_name,
         "class_inferred": inferred_probability is not None,
         "class_probability": inferred_probability,

@@ -1,4 +1,6 @@
-"""Celery tasks of robots.learning: training goal models in the background.
+"""Celery tasks of robots.learning: training goal models in the background, moving
+imitation requests on (``learning.imitation_advance``, also a beat entry) and the
+platform's simulated arm building a robot job (``learning.imitation_build``).
 
 Time limits come from ``IMITATION_TRAIN_TIME_LIMIT`` when the task is enqueued
 (``services.goal_model_training_request``), not at import.
@@ -10,7 +12,7 @@ from celery import shared_task
 from celery.exceptions import SoftTimeLimitExceeded
 from django.db import InterfaceError, OperationalError
 
-from robots.learning import services
+from robots.learning import imitation_requests, services
 
 
 @shared_task(
@@ -42,3 +44,40 @@ def goal_model_train_task(
             version_id=version_id,
             error=f"timed out after {max(1, services.train_time_limit() - 30)} s",
         )
+
+
+@shared_task(
+    name="learning.imitation_advance",
+    bind=True,
+    acks_late=True,
+    autoretry_for=(OperationalError, InterfaceError),
+    retry_backoff=True,
+    max_retries=3,
+    time_limit=300,
+    soft_time_limit=240,
+    ignore_result=True,
+)
+def imitation_advance(self, request_id: int | None = None) -> None:
+    """Move imitation request ``request_id`` on (None: every open one; the beat entry).
+    Idempotent: each step is a status-checked move under the request's row lock."""
+    if request_id is None:
+        imitation_requests.imitation_requests_advance_open()
+    else:
+        imitation_requests.imitation_request_advance(request_id=request_id)
+
+
+@shared_task(
+    name="learning.imitation_build",
+    bind=True,
+    acks_late=True,
+    autoretry_for=(OperationalError, InterfaceError),
+    retry_backoff=True,
+    max_retries=3,
+    time_limit=300,
+    soft_time_limit=240,
+    ignore_result=True,
+)
+def imitation_build(self, job_id: int) -> None:
+    """The platform's simulated arm builds robot job ``job_id`` (claims it, builds it in
+    MuJoCo, renders it, reports the outcome). A job no longer pending is left alone."""
+    imitation_requests.platform_arm_build(job_id=job_id)
