@@ -114,3 +114,67 @@ def build_answer(
         submitted_at=now if submitted else None,
         reviewed_at=now if status in ("approved", "rejected") else None,
     )
+
+
+# --------------------------------------------------------------- imitation requests
+TREE = (
+    ".........",
+    "...GGG...",
+    "..GGRGG..",
+    "..GGGGG..",
+    "...GGG...",
+    "....Y....",
+    "....Y....",
+    ".........",
+    ".........",
+)
+
+
+def crowd_grid(class_name: str, part_names, seed: int) -> list[int]:
+    """A simulated worker's model of ``class_name`` with only the colours the HIT names
+    (robots.sim.crowd_demos draws it; blocks of unnamed colours are left out)."""
+    from robots.sim.crowd_demos import draw_model
+
+    for attempt in range(20):
+        grid = draw_model(" ".join(class_name.split()).casefold(), seed * 31 + attempt)
+        cells = [int(c) if c and part_names[c - 1] else 0 for c in grid]
+        if any(cells):
+            return cells
+    raise AssertionError(f"no model of {class_name} fits {part_names}")
+
+
+def answer_build_hits(campaign, *, seed: int = 0) -> int:
+    """Every open build HIT of ``campaign`` answered by its own plain worker (services)."""
+    from hits.models import HIT
+    from hits.services import assignment_accept, assignment_submit
+
+    n = 0
+    for hit in HIT.objects.filter(campaign=campaign).order_by("id"):
+        worker = _plain_user(f"builder-{campaign.pk}-{hit.pk}")
+        assignment = assignment_accept(hit=hit, worker=worker)
+        names = hit.payload["part_names"]
+        cells = crowd_grid(hit.payload["class_name"], names, seed + hit.pk)
+        assignment_submit(
+            assignment=assignment, answer={"cells": cells, "title": "", "part_names": names}
+        )
+        n += 1
+    return n
+
+
+def answer_rate_hits(campaign, *, raters: int) -> int:
+    """Every rate HIT answered by ``raters`` plain workers (bigger models rated higher)."""
+    from hits.models import HIT
+    from hits.services import assignment_accept, assignment_submit
+
+    n = 0
+    for hit in HIT.objects.filter(campaign=campaign).order_by("id"):
+        for k in range(raters):
+            worker = _plain_user(f"rater-{campaign.pk}-{k}")
+            assignment = assignment_accept(hit=hit, worker=worker)
+            ratings = {
+                m["id"]: 1 + min(4, sum(1 for c in m["grid"] if c) // 5)
+                for m in hit.payload["models"]
+            }
+            assignment_submit(assignment=assignment, answer={"ratings": ratings})
+            n += 1
+    return n
