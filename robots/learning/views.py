@@ -122,7 +122,7 @@ def imitate(request: HttpRequest) -> HttpResponse:
                 **numbers,
             )
         except InvalidInput as exc:
-            errors[exc.field or "__all__"] = str(exc.detail)
+            errors[exc.field or "form"] = str(exc.detail)
         else:
             messages.success(
                 request,

@@ -39,6 +39,14 @@ PAGE_RULES: dict[str, str] = {
     "hits:accept": LOGIN,
     "play": LOGIN,
     "leaderboard": LOGIN,
+    # the robot's user's pages: people who own no robot get a refusal page, another
+    # person's request is a 404 (tests/robots/learning/test_imitation_pages.py)
+    "learning:imitate": LOGIN,
+    "learning:imitate-detail": LOGIN,
+    "learning:imitate-state": LOGIN,
+    "learning:imitate-advance": LOGIN,
+    "learning:imitate-choose": LOGIN,
+    "learning:imitate-render": LOGIN,
 }
 
 

@@ -178,3 +178,25 @@ def answer_rate_hits(campaign, *, raters: int) -> int:
             assignment_submit(assignment=assignment, answer={"ratings": ratings})
             n += 1
     return n
+
+
+def imitation_at_choosing(request):
+    """Move ``request`` straight to step 6 with a small synthetic goal model (the crowd's
+    steps skipped: for page tests that need candidates quickly)."""
+    from robots.learning import services
+    from robots.learning.imitation_requests import _move
+    from robots.learning.models import GoalModelVersion
+
+    version = services.goal_model_train(
+        source=GoalModelVersion.Source.SYNTHETIC, synthetic={"n_per_class": 6, "random_state": 3}
+    )
+    inference = services.goal_infer(grid=request.grid, version=version)
+    candidates = services.candidates_find(grid=request.grid, version=version)
+    _move(
+        request,
+        "choosing",
+        goal_model=version,
+        inference=inference,
+        candidates=candidates,
+    )
+    return request
