@@ -32,7 +32,6 @@ No network I/O happens under the lock; tasks are enqueued after commit.
 
 from __future__ import annotations
 
-import io
 import logging
 from collections import defaultdict
 from datetime import timedelta
@@ -505,33 +504,6 @@ def _enqueue_build(job_id: int) -> None:
 
 
 # ------------------------------------------------------------------------- the platform's arm
-def _outcome(report: Any) -> dict[str, Any]:
-    """The arm's report as the job's outcome (per block: the fields a user reads)."""
-    data = report.to_dict()
-    data["blocks"] = [
-        {
-            "cell": b["cell"],
-            "colour": b["colour"],
-            "success": b["success"],
-            "displacement_mm": round(1000 * b["displacement"], 2),
-            "stalled": b["stalled"],
-            "upright": b["upright"],
-            "time": round(b["time"], 3),
-        }
-        for b in data["blocks"]
-    ]
-    return data
-
-
-def render_png(arm: Any, *, width: int = 480, height: int = 360) -> bytes:
-    """The arm's scene as a PNG (the oblique overview camera)."""
-    from PIL import Image as PILImage
-
-    buffer = io.BytesIO()
-    PILImage.fromarray(arm.render(width, height)).save(buffer, format="PNG")
-    return buffer.getvalue()
-
-
 def platform_arm_build(*, job_id: int) -> RobotJob | None:
     """The platform's simulated robot does one build job: claim it, build the model in
     MuJoCo (:class:`robots.sim.arm.BlockArm`), render the result, store the render as an
@@ -554,9 +526,9 @@ def platform_arm_build(*, job_id: int) -> RobotJob | None:
     try:
         with BlockArm(seed=job.pk) as arm:
             report = arm.build(grid, seed=job.pk)
-            outcome = _outcome(report)
+            outcome = report.to_outcome()
             if (job.payload or {}).get("purpose") != "practice":
-                image, _ = image_store(upload=render_png(arm), client=job.client)
+                image, _ = image_store(upload=arm.render_png(), client=job.client)
                 outcome["render_image_id"] = image.pk
     except (TypeError, ValueError) as exc:
         finished, _ = job_finish(

@@ -374,6 +374,25 @@ class BuildReport:
         out: dict[str, Any] = json.loads(json.dumps(asdict(self)))
         return out
 
+    def to_outcome(self) -> dict[str, Any]:
+        """:meth:`to_dict` as a robot job's outcome: per block only what a user reads
+        (cell, colour, success, displacement in mm, stalled, upright, time), so a model of
+        60 blocks stays well under the job API's size limit."""
+        out = self.to_dict()
+        out["blocks"] = [
+            {
+                "cell": b.cell,
+                "colour": b.colour,
+                "success": b.success,
+                "displacement_mm": round(1000 * b.displacement, 2),
+                "stalled": b.stalled,
+                "upright": b.upright,
+                "time": round(b.time, 3),
+            }
+            for b in self.blocks
+        ]
+        return out
+
 
 # -- the robot ----------------------------------------------------------------------------------
 
@@ -701,6 +720,16 @@ class BlockArm:
         renderer.update_scene(self.data, camera=camera)
         img: NDArray[np.uint8] = renderer.render().copy()
         return img
+
+    def render_png(self, width: int = 480, height: int = 360, camera: str = "overview") -> bytes:
+        """:meth:`render` encoded as PNG bytes (what a robot uploads as the built model)."""
+        import io
+
+        from PIL import Image  # a project dependency
+
+        buffer = io.BytesIO()
+        Image.fromarray(self.render(width, height, camera)).save(buffer, format="PNG")
+        return buffer.getvalue()
 
     def close(self) -> None:
         """Free the renderers' OpenGL contexts."""
