@@ -128,6 +128,21 @@ def trained_on(version: GoalModelVersion) -> dict[str, Any]:
     }
 
 
+def trained_on_text(trained: dict[str, Any] | None) -> str:
+    """``trained_on`` in words: "54 fully specified answers (campaign 3)"."""
+    if not trained:
+        return ""
+    n = trained.get("training_size", 0)
+    if trained.get("source") == GoalModelVersion.Source.SYNTHETIC:
+        return f"{n} synthetic demonstrations"
+    kind = {"full": "fully specified", "partial": "partially specified", "any": "approved"}.get(
+        trained.get("specified") or "any", "approved"
+    )
+    ids = trained.get("campaign_ids")
+    where = f" (campaign{'s' if len(ids) > 1 else ''} {', '.join(map(str, ids))})" if ids else ""
+    return f"{n} {kind} answers{where}"
+
+
 def ready_version(version_id: int) -> GoalModelVersion | None:
     """A ``ready`` version by id (large columns not loaded), or None."""
     return (
@@ -370,7 +385,7 @@ def imitation_state(request: Any) -> dict[str, Any]:
     failed = request.status == "failed"
     steps = []
     for n, title in enumerate(STEP_TITLES, start=1):
-        if n < reached or (n == 5 and reached == 6):
+        if n < reached:
             state = "done"
         elif n == reached:
             state = "failed" if failed else "current"
@@ -386,6 +401,7 @@ def imitation_state(request: Any) -> dict[str, Any]:
                 "version": v.version,
                 "status": v.status,
                 "trained_on": trained_on(v),
+                "trained_on_text": trained_on_text(trained_on(v)),
                 "held_out_class_accuracy": held.get("class"),
                 "error": v.error,
             }

@@ -150,6 +150,14 @@ def imitate(request: HttpRequest) -> HttpResponse:
     )
 
 
+def _named_parts(names: list[str]) -> list[dict[str, Any]]:
+    return [
+        {"code": i + 1, "colour": colour, "name": name}
+        for i, (colour, name) in enumerate(zip(COLOURS, names, strict=True))
+        if name
+    ]
+
+
 @login_required
 @require_GET
 def imitate_detail(request: HttpRequest, pk: int) -> HttpResponse:
@@ -165,7 +173,11 @@ def imitate_detail(request: HttpRequest, pk: int) -> HttpResponse:
         {
             "req": found,
             "state": state,
-            "parts": list(zip(COLOURS, state["part_names"], strict=True)),
+            "user_parts": _named_parts(state["part_names"]),
+            "inferred_parts": _named_parts(
+                [((state["inference"] or {}).get("mpe") or {}).get("parts", {}).get(c, "") for c in COLOURS]
+            ),
+            "inferred_from": selectors.trained_on_text((state["inference"] or {}).get("trained_on")),
             "top_probability": max(inferred.values(), default=None),
             "failed_blocks": int(outcome.get("n_blocks") or 0) - int(outcome.get("n_success") or 0),
             "max_displacement_mm": 1000 * float(outcome.get("max_displacement") or 0.0),

@@ -102,6 +102,12 @@ def _world(tag: str, group) -> dict[str, list]:
     from robots.jobs.services import job_create
 
     job_create(client=client, kind="build_model", key=f"job-{tag}", payload={"tag": tag})
+    from robots.learning.models import DifficultyModel, ImitationRequest
+
+    ImitationRequest.objects.create(
+        owner=owner, client=client, grid=[1] + [0] * 80, class_name=tag, part_names=["a", "", "", ""]
+    )
+    DifficultyModel.objects.create(client=client, n_builds=8, failure_rate=0.5, parameters={})
     del made, image, own_group, delivery
     return {"owner": owner, "client": client}
 
