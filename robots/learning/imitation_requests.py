@@ -458,9 +458,7 @@ def imitation_request_choose(*, request: ImitationRequest, score: str) -> Imitat
         raise InvalidInput("Choose d, sd or vd.", field="score")
     with transaction.atomic():
         locked = (
-            ImitationRequest.objects.select_for_update()
-            .select_related("client")
-            .get(pk=request.pk)
+            ImitationRequest.objects.select_for_update().select_related("client").get(pk=request.pk)
         )
         if locked.chosen:
             if locked.chosen == score:
@@ -513,15 +511,15 @@ def platform_arm_build(*, job_id: int) -> RobotJob | None:
     if job is None or job.status != RobotJob.Status.PENDING:
         return job
     claim_id = f"platform-arm:{job.pk}:{job.attempts + 1}"
-    claimed = job_claim(
-        client=job.client, claim_id=claim_id, kinds=[job.kind], job_ids=[job.pk]
-    )
+    claimed = job_claim(client=job.client, claim_id=claim_id, kinds=[job.kind], job_ids=[job.pk])
     if not claimed:
         return job
     from crowdplatform.media.services import image_store
     from robots.sim.arm import BlockArm
 
-    job_progress(client=job.client, job_id=job.pk, claim_id=claim_id, progress={"stage": "building"})
+    job_progress(
+        client=job.client, job_id=job.pk, claim_id=claim_id, progress={"stage": "building"}
+    )
     grid = (job.payload or {}).get("grid")
     try:
         with BlockArm(seed=job.pk) as arm:

@@ -174,7 +174,8 @@ class ImitationRequest(models.Model):
     class_name = models.CharField(max_length=60)
     part_names = models.JSONField(help_text='Red, yellow, green, blue part names ("" unused).')
     distractors = models.JSONField(
-        default=list, help_text="The other classes the campaign asks for (goal inference needs them)."
+        default=list,
+        help_text="The other classes the campaign asks for (goal inference needs them).",
     )
     demos_per_class = models.PositiveIntegerField(default=10)
     raters_per_hit = models.PositiveIntegerField(default=3)

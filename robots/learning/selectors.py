@@ -122,7 +122,9 @@ def trained_on(version: GoalModelVersion) -> dict[str, Any]:
     """What a version learned from, as ``/infer/`` and ``/candidates/`` report it."""
     return {
         "source": version.source,
-        "specified": None if version.source == GoalModelVersion.Source.SYNTHETIC else version.specified,
+        "specified": None
+        if version.source == GoalModelVersion.Source.SYNTHETIC
+        else version.specified,
         "campaign_ids": version.campaign_ids,
         "training_size": version.training_size,
     }

@@ -112,9 +112,7 @@ def _abandon_stale() -> None:
 
 def _specified_check(specified: str) -> str:
     if specified not in GoalModelVersion.Specified.values:
-        raise ValueError(
-            f"specified must be one of {', '.join(GoalModelVersion.Specified.values)}"
-        )
+        raise ValueError(f"specified must be one of {', '.join(GoalModelVersion.Specified.values)}")
     return specified
 
 

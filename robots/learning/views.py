@@ -175,9 +175,14 @@ def imitate_detail(request: HttpRequest, pk: int) -> HttpResponse:
             "state": state,
             "user_parts": _named_parts(state["part_names"]),
             "inferred_parts": _named_parts(
-                [((state["inference"] or {}).get("mpe") or {}).get("parts", {}).get(c, "") for c in COLOURS]
+                [
+                    ((state["inference"] or {}).get("mpe") or {}).get("parts", {}).get(c, "")
+                    for c in COLOURS
+                ]
             ),
-            "inferred_from": selectors.trained_on_text((state["inference"] or {}).get("trained_on")),
+            "inferred_from": selectors.trained_on_text(
+                (state["inference"] or {}).get("trained_on")
+            ),
             "top_probability": max(inferred.values(), default=None),
             "failed_blocks": int(outcome.get("n_blocks") or 0) - int(outcome.get("n_success") or 0),
             "max_displacement_mm": 1000 * float(outcome.get("max_displacement") or 0.0),

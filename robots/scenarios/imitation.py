@@ -95,10 +95,16 @@ class Sizes:
 
 def sizes(ctx: ScenarioContext) -> Sizes:
     if ctx.quick:
-        return Sizes(demos_per_class=5, distractors=2, raters_per_hit=1, practice_builds=10,
-                     max_seconds=120.0)
-    return Sizes(demos_per_class=20, distractors=8, raters_per_hit=3, practice_builds=60,
-                 max_seconds=1800.0)
+        return Sizes(
+            demos_per_class=5,
+            distractors=2,
+            raters_per_hit=1,
+            practice_builds=10,
+            max_seconds=120.0,
+        )
+    return Sizes(
+        demos_per_class=20, distractors=8, raters_per_hit=3, practice_builds=60, max_seconds=1800.0
+    )
 
 
 def tree_grid() -> list[int]:
@@ -258,8 +264,15 @@ class User:
             raise ScenarioFailed(f"the robot's user {username!r} could not log in")
         self.request_id: int | None = None
 
-    def demonstrate(self, *, robot_id: int, grid: list[int], class_name: str,
-                    part_names: tuple[str, ...], sizes: Sizes) -> int:
+    def demonstrate(
+        self,
+        *,
+        robot_id: int,
+        grid: list[int],
+        class_name: str,
+        part_names: tuple[str, ...],
+        sizes: Sizes,
+    ) -> int:
         page = self.web.http.get(self.web.url("/imitate/"), timeout=self.web.timeout)
         if page.status_code == 403:
             raise ScenarioFailed("the user owns no robot client: /imitate/ refused them")
@@ -330,7 +343,9 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
     sz = sizes(ctx)
     account = ctx.accounts.get("user") or {}
     if not account.get("username"):
-        raise ScenarioFailed("the imitation scenario needs ctx.accounts['user'] (the robot's owner)")
+        raise ScenarioFailed(
+            "the imitation scenario needs ctx.accounts['user'] (the robot's owner)"
+        )
     say = ctx.progress
     tag = f"im{secrets.token_hex(3)}"
     started = time.monotonic()
@@ -365,8 +380,11 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
                 time.sleep(0.2)
             state = user.advance()
             practice = state.get("practice") or {}
-            say(f"imitation: training; practice builds {practice.get('finished', 0)}/"
-                f"{practice.get('asked', 0)}", 0.6)
+            say(
+                f"imitation: training; practice builds {practice.get('finished', 0)}/"
+                f"{practice.get('asked', 0)}",
+                0.6,
+            )
         if state["status"] != "choosing":
             raise ScenarioFailed(f"the request stopped at {state['status']}: {state['error']}")
         mark("5 goal inferred, 6 candidates found")
@@ -397,8 +415,11 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
         "steps": [{"n": s["n"], "title": s["title"], "state": s["state"]} for s in state["steps"]],
         "seconds": timings,
         "sizes": sz.__dict__,
-        "workers": {"accounts": len(workers), "builds": sum(w.builds for w in workers),
-                    "ratings": sum(w.ratings for w in workers)},
+        "workers": {
+            "accounts": len(workers),
+            "builds": sum(w.builds for w in workers),
+            "ratings": sum(w.ratings for w in workers),
+        },
         "build_campaign": state["build_campaign"],
         "rate_campaign": state["rate_campaign"],
         "goal_model": state["goal_model"],
@@ -409,15 +430,38 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
             "trained_on": (state.get("inference") or {}).get("trained_on"),
         },
         "candidates": [
-            {k: c.get(k) for k in ("score", "key", "difficulty", "difficulty_source",
-                                   "satisfaction", "ratings", "visual_distance", "scores")}
+            {
+                k: c.get(k)
+                for k in (
+                    "score",
+                    "key",
+                    "difficulty",
+                    "difficulty_source",
+                    "satisfaction",
+                    "ratings",
+                    "visual_distance",
+                    "scores",
+                )
+            }
             for c in candidates
         ],
         "chosen": choice,
-        "job": {"id": (state.get("job") or {}).get("id"), "status": (state.get("job") or {}).get("status")},
-        "outcome": {k: outcome.get(k) for k in ("success", "n_blocks", "n_success",
-                                                 "max_displacement", "mean_displacement",
-                                                 "sim_time", "render_image_id")},
+        "job": {
+            "id": (state.get("job") or {}).get("id"),
+            "status": (state.get("job") or {}).get("status"),
+        },
+        "outcome": {
+            k: outcome.get(k)
+            for k in (
+                "success",
+                "n_blocks",
+                "n_success",
+                "max_displacement",
+                "mean_displacement",
+                "sim_time",
+                "render_image_id",
+            )
+        },
         "render_served_matches_upload": robot.render == served,
         "robot_builds": robot.builds,
         "learned_difficulty": state.get("difficulty"),
@@ -428,8 +472,9 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
     return report
 
 
-def _crowd_phase(user: User, workers: list[Worker], phase: str, state: dict[str, Any],
-                 deadline: float, say: Any) -> dict[str, Any]:
+def _crowd_phase(
+    user: User, workers: list[Worker], phase: str, state: dict[str, Any], deadline: float, say: Any
+) -> dict[str, Any]:
     """Workers build (or rate) until the robot has moved the request past the phase."""
     status = "collecting" if phase == "build" else "rating"
     key = "build_campaign" if phase == "build" else "rate_campaign"
@@ -441,8 +486,10 @@ def _crowd_phase(user: User, workers: list[Worker], phase: str, state: dict[str,
             did += int(w.build(campaign_id) if phase == "build" else w.rate(campaign_id))
         state = user.advance()
         progress = (state.get(key) or {}).get("progress") or {}
-        say(f"imitation: {phase} {progress.get('approved', 0)}/{progress.get('needed', 0)}",
-            0.2 if phase == "build" else 0.4)
+        say(
+            f"imitation: {phase} {progress.get('approved', 0)}/{progress.get('needed', 0)}",
+            0.2 if phase == "build" else 0.4,
+        )
         idle = idle + 1 if did == 0 else 0
         if idle >= 3:
             raise ScenarioFailed(
@@ -466,8 +513,14 @@ def _draw(ax: Any, grid: list[int], title: str) -> None:
     ax.set_title(title, fontsize=9)
 
 
-def _write_figures(out: Path, grid: list[int], candidates: list[dict[str, Any]], choice: str,
-                   render: bytes, state: dict[str, Any]) -> list[str]:
+def _write_figures(
+    out: Path,
+    grid: list[int],
+    candidates: list[dict[str, Any]],
+    choice: str,
+    render: bytes,
+    state: dict[str, Any],
+) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -493,21 +546,26 @@ def _write_figures(out: Path, grid: list[int], candidates: list[dict[str, Any]],
     ax = fig.add_subplot(grid_spec[1, :2])
     ax.imshow(np.asarray(Image.open(io.BytesIO(render)).convert("RGB")))
     outcome = (state.get("job") or {}).get("outcome") or {}
-    ax.set_title(f"built by the arm: {outcome.get('n_success')}/{outcome.get('n_blocks')} blocks "
-                 f"in place", fontsize=9)
+    ax.set_title(
+        f"built by the arm: {outcome.get('n_success')}/{outcome.get('n_blocks')} blocks in place",
+        fontsize=9,
+    )
     ax.axis("off")
     ax = fig.add_subplot(grid_spec[1, 2:])
     diff = state.get("difficulty") or {}
     names = ("learned", "hand_set", "constant")
     if diff:
         for i, metric in enumerate(("log_loss", "auc")):
-            values = [(diff.get(n) or {}).get(metric) for n in names]
-            values = [np.nan if v is None else float(v) for v in values]
+            raw = [(diff.get(n) or {}).get(metric) for n in names]
+            values = [np.nan if v is None else float(v) for v in raw]
             ax.bar(np.arange(3) + 0.38 * i, values, width=0.36, label=metric)
         ax.set_xticks(np.arange(3) + 0.19, ["learned", "hand-set d", "constant"])
         ax.legend(fontsize=8)
-        ax.set_title(f"held-out builds ({diff.get('n_builds')} builds): "
-                     f"learned {'wins' if diff.get('wins') else 'does not win'}", fontsize=9)
+        ax.set_title(
+            f"held-out builds ({diff.get('n_builds')} builds): "
+            f"learned {'wins' if diff.get('wins') else 'does not win'}",
+            fontsize=9,
+        )
     else:
         ax.text(0.5, 0.5, "no learned difficulty (too few builds)", ha="center", va="center")
         ax.axis("off")

@@ -105,7 +105,11 @@ def _world(tag: str, group) -> dict[str, list]:
     from robots.learning.models import DifficultyModel, ImitationRequest
 
     ImitationRequest.objects.create(
-        owner=owner, client=client, grid=[1] + [0] * 80, class_name=tag, part_names=["a", "", "", ""]
+        owner=owner,
+        client=client,
+        grid=[1] + [0] * 80,
+        class_name=tag,
+        part_names=["a", "", "", ""],
     )
     DifficultyModel.objects.create(client=client, n_builds=8, failure_rate=0.5, parameters={})
     del made, image, own_group, delivery

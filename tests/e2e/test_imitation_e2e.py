@@ -5,6 +5,8 @@ At desktop width and on a 390 px phone; a reload keeps everything."""
 
 from __future__ import annotations
 
+import tempfile
+
 import pytest
 
 from robots.jobs.models import RobotJob
@@ -20,6 +22,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.django_db(transaction=True)]
 DESKTOP = {"width": 1280, "height": 900}
 TABLET = {"width": 768, "height": 1024}
 PHONE = {"width": 390, "height": 844}
+SHOTS = tempfile.gettempdir()  # screenshots for a human look; nothing asserts on them
 # (row, col, colour code): leaves green, fruit red, trunk yellow
 TREE = (
     [(1, c, 3) for c in (3, 4, 5)]
@@ -110,7 +113,7 @@ def test_the_user_builds_a_model_then_picks_a_candidate_and_sees_the_build(tab):
         assert boxes[0]["y"] == boxes[1]["y"] == boxes[2]["y"]
         assert boxes[0]["x"] < boxes[1]["x"] < boxes[2]["x"]
     _fits(tab)
-    tab.screenshot(path=f"/tmp/imitate_{tab.viewport['width']}.png", full_page=True)
+    tab.screenshot(path=f"{SHOTS}/imitate_{tab.viewport['width']}.png", full_page=True)
 
     cards.nth(2).get_by_role("button", name="Build this one").click()
     tab.wait_for_url(f"**/imitate/{request.pk}/")

@@ -21,14 +21,17 @@ def demos(monkeypatch):
     """The approved demonstrations the platform sees; tests replace the list's content."""
     current = synthetic_demos(12)
     calls = []
+    specified = []
 
-    def fake(*, campaign_ids=None):
+    def fake(*, campaign_ids=None, specified="full"):
         calls.append(campaign_ids)
+        fake.specified.append(specified)
         return list(current)
 
     monkeypatch.setattr(selectors, "approved_demonstrations", fake)
     fake.current = current
     fake.calls = calls
+    fake.specified = specified
     return fake
 
 
@@ -273,3 +276,27 @@ def test_no_webhook_url_no_training_event(demos, robot):
     from crowdplatform.webhooks.models import WebhookDelivery
 
     assert not WebhookDelivery.objects.exists()
+
+
+def test_training_uses_fully_specified_answers_unless_partial_ones_are_asked_for():
+    """Seed 000 §IV-B: the goal model learns from system-specified (fully specified) data;
+    partially specified answers are used only when a training asks for them."""
+    from tests.robots.factories import build_answer, build_campaign
+
+    full = build_campaign(title="Full")
+    partial = build_campaign(title="Partial")
+    partial.config = {**partial.config, "specified": "partial"}
+    partial.save(update_fields=["config"])
+    demos = synthetic_demos(4, random_state=5)
+    for d in demos:
+        build_answer(full, grid=d.grid, class_name=d.class_name, part_names=d.part_names)
+    for d in demos[:7]:
+        build_answer(partial, grid=d.grid, class_name=d.class_name, part_names=d.part_names)
+
+    default = services.goal_model_train()
+    assert (default.specified, default.training_size) == ("full", len(demos))
+    assert default.metrics["specified"] == "full"
+    only_partial = services.goal_model_train(specified="partial")
+    assert only_partial.training_size == 7
+    both = services.goal_model_train(specified="any")
+    assert both.training_size == len(demos) + 7

@@ -70,6 +70,10 @@ def test_infer_returns_named_marginals_and_the_mpe(robot_api, trained):
     }
     assert 0 < body["mpe"]["probability"] <= body["class"]["tree"]
     assert body["missing"] == []
+    # which data the serving model learned from: approved, fully specified answers
+    assert body["trained_on"]["source"] == trained.source
+    assert body["trained_on"]["specified"] == "full"
+    assert body["trained_on"]["training_size"] == trained.training_size
 
 
 def test_infer_accepts_a_nested_9x9_grid_like_the_flat_one(robot_api, trained):
@@ -206,6 +210,8 @@ def test_candidates_are_the_argmin_of_d_sd_and_vd(robot_api, tree_pool):
         assert candidate["scores"][score] <= min(c["scores"][score] for c in body["candidates"])
         assert candidate["class_name"] == "tree"
         assert len(candidate["grid"]) == 81
+        assert candidate["difficulty_source"] == "hand_set"
+    assert body["trained_on"]["specified"] == "full"
 
 
 def test_unrated_candidates_count_as_neutral_satisfaction(robot_api, tree_pool, monkeypatch):

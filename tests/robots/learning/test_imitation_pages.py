@@ -145,11 +145,15 @@ def test_a_reload_shows_the_same_step_candidates_and_choice(browser, owner, robo
     request = imitation_at_choosing(_request(owner, robot_of))
     first = browser.get(f"/imitate/{request.pk}/").content.decode()
     again = browser.get(f"/imitate/{request.pk}/").content.decode()
-    assert _steps(first) == _steps(again) == [
-        *[(str(n), "done") for n in range(1, 6)],
-        ("6", "current"),
-        ("7", "waiting"),
-    ]
+    assert (
+        _steps(first)
+        == _steps(again)
+        == [
+            *[(str(n), "done") for n in range(1, 6)],
+            ("6", "current"),
+            ("7", "waiting"),
+        ]
+    )
     assert first.count("Build this one") == 3
     assert re.findall(r'class="candidate[^"]*" data-score="(\w+)"', first) == ["d", "sd", "vd"]
 

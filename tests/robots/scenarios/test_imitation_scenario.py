@@ -29,7 +29,12 @@ def server(live_server, settings, monkeypatch):
             monkeypatch.setitem(pattern.default_args, "document_root", settings.MEDIA_ROOT)
     owner = UserFactory(username="uma-scenario")
     robot, token = robot_client_create(name="gambit-sim", owner=owner, verified=True)
-    return live_server.url, token, robot, {"user": {"username": owner.username, "password": PASSWORD}}
+    return (
+        live_server.url,
+        token,
+        robot,
+        {"user": {"username": owner.username, "password": PASSWORD}},
+    )
 
 
 def test_the_imitation_scenario_runs_all_seven_steps_over_http(server, tmp_path):
