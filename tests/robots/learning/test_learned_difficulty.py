@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robots.imitation.search import difficulty as hand_set_d
 from robots.jobs.models import RobotJob
 from robots.jobs.services import job_claim, job_create, job_finish
 from robots.learning import services
@@ -18,7 +19,6 @@ from robots.learning.difficulty import (
 )
 from robots.learning.models import GoalModelVersion
 from robots.sim.difficulty import LearnedDifficulty, grid_features
-from robots.imitation.search import difficulty as hand_set_d
 
 pytestmark = pytest.mark.django_db
 
