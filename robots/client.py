@@ -231,8 +231,11 @@ class Client:
             body["class_name"] = class_name
         return self.request("POST", "/api/v1/imitation/candidates/", json=body)
 
-    def imitation_train(self) -> dict[str, Any]:
-        result: dict[str, Any] = self.request("POST", "/api/v1/imitation/train/", json={})
+    def imitation_train(self, specified: str | None = None) -> dict[str, Any]:
+        """Train a new goal model on every build campaign's approved answers: fully
+        specified ones unless ``specified`` says ``"partial"`` or ``"any"``."""
+        body = {"specified": specified} if specified else {}
+        result: dict[str, Any] = self.request("POST", "/api/v1/imitation/train/", json=body)
         return result
 
     def imitation_models(self) -> Iterator[dict[str, Any]]:

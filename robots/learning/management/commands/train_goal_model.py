@@ -28,18 +28,24 @@ class Command(BaseCommand):
             action="store_true",
             help="train on robots.imitation.synthetic demonstrations (not crowd data)",
         )
+        parser.add_argument(
+            "--specified",
+            choices=GoalModelVersion.Specified.values,
+            default=GoalModelVersion.Specified.FULL,
+            help="which build answers: full (fully specified, the default), partial or any",
+        )
         parser.add_argument("--n-per-class", type=int, default=None)
         parser.add_argument("--seed", type=int, default=None)
         parser.add_argument(
             "--enqueue", action="store_true", help="queue a Celery task instead of training here"
         )
 
-    def handle(self, *args, campaigns, synthetic, n_per_class, seed, enqueue, **options):
+    def handle(self, *args, campaigns, synthetic, specified, n_per_class, seed, enqueue, **options):
         if synthetic and campaigns:
             raise CommandError("--synthetic and --campaign exclude each other")
         if campaigns and (unknown := selectors.unknown_build_campaigns(campaigns)):
             raise CommandError(f"not build campaigns: {', '.join(map(str, unknown))}")
-        kwargs: dict = {"campaign_ids": campaigns}
+        kwargs: dict = {"campaign_ids": campaigns, "specified": specified}
         if synthetic:
             args = {}
             if n_per_class is not None:
