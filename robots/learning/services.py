@@ -351,8 +351,9 @@ def candidates_find(
     ``version``: a ready version to search instead of the serving one.
     ``learned_difficulty``: a fitted :class:`robots.sim.difficulty.LearnedDifficulty`;
     the ``d`` candidate is then the argmin of the learned P(failure) instead of the
-    hand-set d (sd and vd keep the hand-set d). Each candidate says which difficulty
-    chose it (``difficulty_source``).
+    hand-set d (sd and vd keep the hand-set d; a version without a stored pool always
+    uses the hand-set d). Each candidate says which difficulty chose it
+    (``difficulty_source``).
 
     Among the serving version's demonstrations of ``class_name`` (inferred as the most
     probable class of ``grid`` when not given), the argmin of each score: ``d``
@@ -368,11 +369,8 @@ def candidates_find(
     version, model = _serving(version)
     z, class_name, inferred_probability = _goal_class(model, grid, class_name)
     pool = selectors.stored_candidate_pool(version)
-    if pool is None:
-        found = _candidates_from_demonstrations(version, z, class_name, inferred_probability)
-        if learned_difficulty is not None:
-            raise ValueError("learned difficulty needs a version with a stored candidate pool")
-        return found
+    if pool is None:  # an old version: searched as read now, with the hand-set d
+        return _candidates_from_demonstrations(version, z, class_name, inferred_probability)
     rows = pool.rows_of(class_name)
     if rows.size == 0:
         raise _no_demonstrations(version, class_name, pool.class_names.tolist())

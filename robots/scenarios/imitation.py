@@ -142,8 +142,7 @@ class Worker:
         self.rater = Rater("honest", 0.85)
         self.web = Web(base_url)
         self.name = f"{tag}-iw{index}"
-        if not self.web.signup(self.name, secrets.token_urlsafe(16)):
-            raise ScenarioFailed(f"worker {self.name} could not sign up")
+        self.signed_up = self.web.signup(self.name, secrets.token_urlsafe(16))
         self.builds = 0
         self.ratings = 0
 
@@ -366,9 +365,15 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
     mark("1 demonstrated, 2 build campaign posted")
     say(f"imitation: request {request_id} posted its build campaign", 0.05)
     state = user.state()
-    workers = [
+    signed = [
         Worker(i, base_url=ctx.base_url, seed=ctx.seed, tag=tag) for i in range(max(1, ctx.workers))
     ]
+    workers = [w for w in signed if w.signed_up]
+    if not workers:
+        raise ScenarioFailed(
+            "no simulated worker could sign up (SIGNUP_LIMIT_PER_HOUR counts sign-ups per "
+            "client address: raise it for a local run)"
+        )
     robot = Robot(client, seed=ctx.seed)
     try:
         state = _crowd_phase(user, workers, "build", state, deadline, say)
@@ -417,6 +422,7 @@ def run(ctx: ScenarioContext) -> dict[str, Any]:
         "sizes": sz.__dict__,
         "workers": {
             "accounts": len(workers),
+            "refused_sign_ups": len(signed) - len(workers),
             "builds": sum(w.builds for w in workers),
             "ratings": sum(w.ratings for w in workers),
         },
