@@ -216,3 +216,20 @@ def test_a_render_of_another_robots_image_is_not_served(browser, owner, robot_of
         outcome={"success": False, "render_image_id": theirs.pk},
     )
     assert browser.get(f"/imitate/{request.pk}/render.png").status_code == 404
+
+
+def test_the_profile_links_robot_owners_to_the_page_and_nobody_else(browser, robot_of, worker):
+    assert 'id="teach-robot"' in browser.get("/accounts/profile/").content.decode()
+    client = Client()
+    client.force_login(worker)
+    assert 'id="teach-robot"' not in client.get("/accounts/profile/").content.decode()
+
+
+def test_the_json_state_and_advance_are_the_owners_only_and_match_the_page(
+    browser, owner, robot_of
+):
+    request = _request(owner, robot_of)
+    state = browser.get(f"/imitate/{request.pk}/state/").json()
+    assert state["status"] == "collecting" and state["build_campaign"]["progress"]["needed"] == 6
+    moved = browser.post(f"/imitate/{request.pk}/advance/").json()
+    assert moved["steps"] == state["steps"]  # nothing to do yet: no answers
