@@ -2,7 +2,7 @@
 
 * ``POST /api/v1/imitation/infer/`` -- class and part marginals and the MPE of a grid;
 * ``POST /api/v1/imitation/candidates/`` -- the three candidates (d, sd, vd) to imitate
-  (a robot whose learned difficulty beat the hand-set d gets its d candidate by it);
+  (always by the hand-set d: the learned difficulty is used by imitation requests);
 * ``POST /api/v1/imitation/train/`` -- enqueue a new goal model version (202; throttled,
   see :class:`TrainRateThrottle`);
 * ``GET /api/v1/imitation/models/`` and ``.../models/<version>/`` -- versions and metrics.
@@ -27,7 +27,7 @@ from crowdplatform.accounts.throttles import (
     CallerRateThrottle,
     UserRateThrottle,
 )
-from robots.learning import difficulty, selectors, services
+from robots.learning import selectors, services
 from robots.learning.serializers import (
     CandidatesRequestSerializer,
     CandidatesResponseSerializer,
@@ -85,14 +85,8 @@ class CandidatesView(APIView):
     def post(self, request: Request) -> Response:
         incoming = CandidatesRequestSerializer(data=request.data)
         incoming.is_valid(raise_exception=True)
-        client = robot_client_of(request)
-        learned = (
-            difficulty.learned_difficulty_for(difficulty.latest_difficulty_model(client=client))
-            if client is not None
-            else None
-        )
         try:
-            result = services.candidates_find(**incoming.validated_data, learned_difficulty=learned)
+            result = services.candidates_find(**incoming.validated_data)
         except services.NoServingModel as exc:
             return _conflict(exc)
         except services.NoDemonstrationsOfClass as exc:

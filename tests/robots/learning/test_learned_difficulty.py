@@ -139,18 +139,3 @@ def test_the_d_candidate_is_the_argmin_of_the_learned_difficulty_when_given():
     assert d["learned_difficulty"] == pytest.approx(learned.difficulty(grids).min())
     assert plain["candidates"][0]["difficulty_source"] == "hand_set"
     assert with_learned["candidates"][1:] == plain["candidates"][1:]  # sd and vd unchanged
-
-
-def test_a_robot_whose_learned_difficulty_won_gets_its_d_candidate_from_the_api(
-    robot_builds, robot_api, other_robot_api
-):
-    assert difficulty_model_fit(client=robot_builds).wins
-    services.goal_model_train(
-        source=GoalModelVersion.Source.SYNTHETIC, synthetic={"n_per_class": 8, "random_state": 4}
-    )
-    body = {"grid": _blob(3, 3, colour=2), "class_name": "tree"}
-    mine = robot_api.post("/api/v1/imitation/candidates/", body, format="json").json()
-    theirs = other_robot_api.post("/api/v1/imitation/candidates/", body, format="json").json()
-    assert mine["candidates"][0]["difficulty_source"] == "learned"
-    assert theirs["candidates"][0]["difficulty_source"] == "hand_set"
-    assert mine["candidates"][1:] == theirs["candidates"][1:]
