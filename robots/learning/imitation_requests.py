@@ -256,7 +256,7 @@ def imitation_request_advance(*, request_id: int) -> ImitationRequest | None:
     build_jobs: list[int] = []
     with transaction.atomic():
         request = (
-            ImitationRequest.objects.select_for_update()
+            ImitationRequest.objects.select_for_update(of=("self",))
             .select_related("client", "build_campaign", "rate_campaign")
             .filter(pk=request_id)
             .first()
@@ -458,7 +458,7 @@ def imitation_request_choose(*, request: ImitationRequest, score: str) -> Imitat
         raise InvalidInput("Choose d, sd or vd.", field="score")
     with transaction.atomic():
         locked = (
-            ImitationRequest.objects.select_for_update().select_related("client").get(pk=request.pk)
+            ImitationRequest.objects.select_for_update(of=("self",)).select_related("client").get(pk=request.pk)
         )
         if locked.chosen:
             if locked.chosen == score:
