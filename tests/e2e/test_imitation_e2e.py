@@ -109,7 +109,7 @@ def test_the_user_builds_a_model_then_picks_a_candidate_and_sees_the_build(tab):
     for k in range(3):
         expect(cards.nth(k).locator(".grid-cell")).to_have_count(81)
     boxes = [cards.nth(k).bounding_box() for k in range(3)]
-    if tab.viewport["width"] >= 1000:  # side by side
+    if tab.viewport["width"] >= 700:  # side by side
         assert boxes[0]["y"] == boxes[1]["y"] == boxes[2]["y"]
         assert boxes[0]["x"] < boxes[1]["x"] < boxes[2]["x"]
     _fits(tab)
