@@ -458,7 +458,9 @@ def imitation_request_choose(*, request: ImitationRequest, score: str) -> Imitat
         raise InvalidInput("Choose d, sd or vd.", field="score")
     with transaction.atomic():
         locked = (
-            ImitationRequest.objects.select_for_update(of=("self",)).select_related("client").get(pk=request.pk)
+            ImitationRequest.objects.select_for_update(of=("self",))
+            .select_related("client")
+            .get(pk=request.pk)
         )
         if locked.chosen:
             if locked.chosen == score:

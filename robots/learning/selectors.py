@@ -145,15 +145,6 @@ def trained_on_text(trained: dict[str, Any] | None) -> str:
     return f"{n} {kind} answers{where}"
 
 
-def ready_version(version_id: int) -> GoalModelVersion | None:
-    """A ``ready`` version by id (large columns not loaded), or None."""
-    return (
-        GoalModelVersion.objects.filter(pk=version_id, status=GoalModelVersion.Status.READY)
-        .defer(*LARGE_FIELDS)
-        .first()
-    )
-
-
 def serving_goal_model() -> tuple[GoalModelVersion, GoalModel] | None:
     """``(version, model)`` of the serving version, or None while nothing is trained."""
     version = serving_version()

@@ -122,3 +122,25 @@ def test_the_seven_steps_end_with_the_chosen_model_built_and_rendered(owner, rob
     assert imitation_request_choose(request=request, score="vd").job_id == job.pk
     with pytest.raises(ImitationRequestConflict):
         imitation_request_choose(request=request, score="d")
+
+
+def test_a_campaign_that_ends_with_one_class_fails_the_request_at_step_2(owner, robot_of):
+    from hits.models import HIT
+    from hits.services import assignment_accept, assignment_submit, campaign_finish
+    from tests.robots.factories import _plain_user, crowd_grid
+
+    request = _request(owner, robot_of, distractors=1, demos_per_class=1)
+    tree_hit = HIT.objects.filter(campaign=request.build_campaign).order_by("id").first()
+    assignment = assignment_accept(hit=tree_hit, worker=_plain_user("lonely-builder"))
+    names = tree_hit.payload["part_names"]
+    assignment_submit(
+        assignment=assignment,
+        answer={"cells": crowd_grid("tree", names, 3), "title": "", "part_names": names},
+    )
+    campaign_finish(campaign=request.build_campaign)  # its lifetime ran out, say
+    request = imitation_request_advance(request_id=request.pk)
+    assert request.status == ImitationRequest.Status.FAILED
+    assert "at least two" in request.error
+    steps = selectors.imitation_state(request)["steps"]
+    assert [s["state"] for s in steps[:3]] == ["done", "failed", "waiting"]
+    assert request.rate_campaign is None
