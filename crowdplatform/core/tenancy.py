@@ -78,6 +78,8 @@ RULES: dict[str, tuple[str, ...] | str] = {
     "tilegame.heldbacklabel": PLATFORM,
     "tilegame.honeypotpool": ("client:owner", "public:owner"),
     "learning.goalmodelversion": SHARED,
+    "learning.imitationrequest": ("client:client", "user:owner"),
+    "learning.difficultymodel": ("client:client",),
     "jobs.robotjob": ("client:client",),
 }
 

@@ -1,7 +1,8 @@
 """The imitation API (robot clients and staff): goal inference, candidates, training.
 
 * ``POST /api/v1/imitation/infer/`` -- class and part marginals and the MPE of a grid;
-* ``POST /api/v1/imitation/candidates/`` -- the three candidates (d, sd, vd) to imitate;
+* ``POST /api/v1/imitation/candidates/`` -- the three candidates (d, sd, vd) to imitate
+  (always by the hand-set d: the learned difficulty is used by imitation requests);
 * ``POST /api/v1/imitation/train/`` -- enqueue a new goal model version (202; throttled,
   see :class:`TrainRateThrottle`);
 * ``GET /api/v1/imitation/models/`` and ``.../models/<version>/`` -- versions and metrics.
@@ -137,6 +138,7 @@ class TrainView(APIView):
                 )
         version = services.goal_model_training_request(
             campaign_ids=campaign_ids,
+            specified=incoming.validated_data["specified"],
             requested_by=None if robot_client_of(request) else request.user,
             requested_by_client=robot_client_of(request),
         )
