@@ -57,6 +57,8 @@ DESCRIPTION = (
     "Seed 000 §V-A: a user's model, a build campaign, rate HITs, the goal model, three "
     "candidates, the user's pick, and the MuJoCo arm building it"
 )
+#: run_scenario makes the scenario's user the owner of its robot (they teach their own robot).
+ROBOT_OWNER = "user"
 
 #: The user's model: the paper's "Tree" (fruit red, trunk yellow, leaves green).
 TREE_ROWS = (

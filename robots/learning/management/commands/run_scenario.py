@@ -63,15 +63,21 @@ USER_PASSWORD = "scenario-user-2026"  # noqa: S105
 PLAYER_PASSWORD = "scenario-player-2026"  # noqa: S105
 
 
-def scenario_robot(name: str) -> tuple[RobotClient, str]:
-    """The scenario's robot client (created once, verified) and a fresh token of it."""
+def scenario_robot(name: str, owner=None) -> tuple[RobotClient, str]:
+    """The scenario's robot client (created once, verified) and a fresh token of it.
+
+    Its owner is ``owner`` when given (the imitation scenario's user must own the robot
+    they teach), else the demo requester (who approves the robot's HITs in the admin)."""
     client = RobotClient.objects.filter(name=f"scenario-{name}").first()
-    if client is None:
+    if owner is None:
         owner = get_user_model().objects.filter(username="requester").first()
         if owner is None:
             owner, _ = get_user_model().objects.get_or_create(username="scenario-owner")
+    if client is None:
         client, raw = robot_client_create(name=f"scenario-{name}", owner=owner, verified=True)
         return client, raw
+    if client.owner_id != owner.pk:
+        RobotClient.objects.filter(pk=client.pk).update(owner=owner)
     return client, robot_token_issue(client=client, label="run_scenario")
 
 
@@ -128,14 +134,18 @@ def prepare(
     """Demo data, the robot, the user, the players' accounts and the scenario's groups;
     returns (token, accounts)."""
     call_command("load_demo", stdout=io.StringIO())
-    _, token = scenario_robot(name)
+    user = scenario_user()
+    owner = None
+    if getattr(module, "ROBOT_OWNER", "requester") == "user":
+        owner = get_user_model().objects.get(username=user["username"])
+    _, token = scenario_robot(name, owner)
     groups: dict[str, int] = {}
     declare = getattr(module, "platform_groups", None)
     if callable(declare):
         for group_name, spec in declare(seed).items():
             groups[group_name] = platform_group_ensure(group_name, spec).pk
     accounts = {
-        "user": scenario_user(),
+        "user": user,
         "requester": {"username": "requester", "password": "requester-demo-2026"},
         "players": scenario_players(players),
         "attribute_groups": groups,
@@ -233,7 +243,11 @@ class Command(BaseCommand):
         stop = None
         beat: threading.Event | None = None
         eager = celery_app.conf.task_always_eager
+        signup_limit = settings.SIGNUP_LIMIT_PER_HOUR
         if not base_url:
+            # the simulated workers sign up from one address: the in-process server lets
+            # them (a running server keeps its own limit)
+            settings.SIGNUP_LIMIT_PER_HOUR = max(signup_limit, 10_000)
             celery_app.conf.task_always_eager = True  # jobs.create runs here, after commit
             base_url, stop = serve_in_process()
             beat = start_beat()
@@ -259,6 +273,7 @@ class Command(BaseCommand):
             if stop is not None:
                 stop()
             celery_app.conf.task_always_eager = eager
+            settings.SIGNUP_LIMIT_PER_HOUR = signup_limit
         document = {
             "scenario": name,
             "created_at": datetime.now(UTC).isoformat(),
