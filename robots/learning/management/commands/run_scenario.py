@@ -133,6 +133,7 @@ def prepare(
 ) -> tuple[str, dict[str, Any]]:
     """Demo data, the robot, the user, the players' accounts and the scenario's groups;
     returns (token, accounts)."""
+    call_command("migrate", interactive=False, verbosity=0)  # as make serve does
     call_command("load_demo", stdout=io.StringIO())
     user = scenario_user()
     owner = None
