@@ -12,7 +12,7 @@ REDIS_URL             unset: local-memory cache and eager tasks; set: Redis cach
                       Celery broker.
 DJANGO_ALLOWED_HOSTS  comma-separated host names.
 DJANGO_DEBUG          override DEBUG (``1``/``0``); defaults to on in development only.
-MEDIA_ROOT            where uploads are stored; default var/media.
+MEDIA_ROOT            where uploads are stored (MEDIA_STORAGE=local); default var/media.
 API_THROTTLE_ANON / API_THROTTLE_USER   DRF throttle rates, e.g. ``100/min``.
 """
 
@@ -76,6 +76,12 @@ def _rate_check(value: str) -> str | None:
     import re
 
     return None if re.match(_rate, value) else f"{value!r} is not a rate such as 120/min"
+
+
+def _media_url_check(value: str) -> str | None:
+    if not value or (value.endswith("/") and value.startswith(("/", "http://", "https://"))):
+        return None
+    return f"{value!r} is not a /path/ or an http(s) URL ending in /"
 
 
 APP_SETTINGS: list[Setting] = [
@@ -157,14 +163,80 @@ APP_SETTINGS: list[Setting] = [
     ),
     # images
     Setting(
-        "SERVE_MEDIA",
-        bool,
-        not PRODUCTION,
-        "Django itself serves uploaded media under /media/ (in production a proxy or a "
-        "storage service should).",
-        env="SERVE_MEDIA",
+        "MEDIA_STORAGE",
+        str,
+        "local",
+        "Where uploads are stored: 'local' (MEDIA_ROOT, served by Django to signed URLs only) or 's3' (an S3-compatible service such as MinIO, read through presigned URLs).",
+        env="MEDIA_STORAGE",
+        choices=("local", "s3"),
         group="Images",
-        default_doc="on in development, off in production",
+    ),
+    Setting(
+        "MEDIA_BASE_URL",
+        str,
+        "",
+        "Where media URLs point with local storage. Empty: /media/ on this site; in production a host of its own, e.g. https://media.example.org/media/ (its proxy passes it to this app; docs/deploy.md).",
+        env="MEDIA_BASE_URL",
+        validate=_media_url_check,
+        group="Images",
+    ),
+    Setting(
+        "MEDIA_URL_EXPIRY_SECONDS",
+        int,
+        3600,
+        "Lifetime of a signed media URL (robot images, HIT pages, game atlases); each is valid this long at least, 1.5 times this at most.",
+        env="MEDIA_URL_EXPIRY_SECONDS",
+        minimum=60,
+        maximum=7 * 86400,
+        group="Images",
+    ),
+    Setting(
+        "AWS_STORAGE_BUCKET_NAME",
+        str,
+        "crowdplatform-media",
+        "S3 bucket of the uploads (MEDIA_STORAGE=s3).",
+        env="AWS_STORAGE_BUCKET_NAME",
+        group="Images",
+    ),
+    Setting(
+        "AWS_S3_ENDPOINT_URL",
+        str,
+        "",
+        "S3 endpoint the app uploads to, e.g. http://minio:9000; empty: AWS S3.",
+        env="AWS_S3_ENDPOINT_URL",
+        group="Images",
+    ),
+    Setting(
+        "MEDIA_S3_PUBLIC_ENDPOINT_URL",
+        str,
+        "",
+        "S3 endpoint that browsers and robots reach, which presigned URLs name (a media host of its own, e.g. https://media.example.org); empty: AWS_S3_ENDPOINT_URL.",
+        env="MEDIA_S3_PUBLIC_ENDPOINT_URL",
+        group="Images",
+    ),
+    Setting(
+        "AWS_S3_REGION_NAME",
+        str,
+        "",
+        "S3 region; empty: boto3's default (us-east-1 for presigning).",
+        env="AWS_S3_REGION_NAME",
+        group="Images",
+    ),
+    Setting(
+        "AWS_ACCESS_KEY_ID",
+        str,
+        "",
+        "S3 access key; empty: boto3's own lookup (instance role, ~/.aws).",
+        env="AWS_ACCESS_KEY_ID",
+        group="Images",
+    ),
+    Setting(
+        "AWS_SECRET_ACCESS_KEY",
+        str,
+        "",
+        "S3 secret key, with AWS_ACCESS_KEY_ID.",
+        env="AWS_SECRET_ACCESS_KEY",
+        group="Images",
     ),
     Setting(
         "MEDIA_MAX_IMAGE_BYTES",
@@ -595,11 +667,17 @@ USE_TZ = True
 STATIC_URL = "static/"
 STATIC_ROOT = Path(os.environ.get("STATIC_ROOT", VAR_DIR / "staticfiles"))
 STATICFILES_DIRS = [BASE_DIR / "static"]
-MEDIA_URL = "media/"
+# Uploads (declared above, crowdplatform.media.signing): only signed URLs fetch them.
+MEDIA_URL = MEDIA_BASE_URL or "media/"  # noqa: F821  (declared in APP_SETTINGS)
 MEDIA_ROOT = Path(os.environ.get("MEDIA_ROOT", VAR_DIR / "media"))
-# SERVE_MEDIA (declared above): Django serves uploads in development only by default.
 STORAGES = {
-    "default": {"BACKEND": "django.core.files.storage.FileSystemStorage"},
+    "default": {
+        "BACKEND": (
+            "crowdplatform.core.storage.MediaS3Storage"
+            if MEDIA_STORAGE == "s3"  # noqa: F821
+            else "django.core.files.storage.FileSystemStorage"
+        )
+    },
     "staticfiles": {
         "BACKEND": (
             "crowdplatform.core.storage.StaticFilesStorage"

@@ -4,10 +4,8 @@ its own prefixes) and API endpoints (``<app>/api_urls.py``, mounted under /api/v
 from importlib.util import find_spec
 
 from django.apps import apps
-from django.conf import settings
 from django.contrib import admin
 from django.urls import include, path, re_path
-from django.views.static import serve as serve_static
 from drf_spectacular.views import SpectacularAPIView, SpectacularSwaggerView
 
 from crowdplatform.accounts.forms import ThrottledAdminLoginForm
@@ -49,11 +47,4 @@ for config in apps.get_app_configs():
         continue
     if find_spec(f"{config.name}.urls") is not None:
         urlpatterns.append(path("", include(f"{config.name}.urls")))
-
-if settings.SERVE_MEDIA:
-    media_prefix = settings.MEDIA_URL.strip("/")
-    urlpatterns.append(
-        re_path(
-            rf"^{media_prefix}/(?P<path>.*)$", serve_static, {"document_root": settings.MEDIA_ROOT}
-        )
-    )
+# Uploaded media (MEDIA_STORAGE=local): crowdplatform/media/urls.py, signed URLs only.

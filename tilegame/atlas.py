@@ -30,6 +30,7 @@ from django.core.files.storage import default_storage
 from PIL import Image as PILImage
 
 from crowdplatform.labels.models import Label
+from crowdplatform.media.signing import signed_url
 
 LAYOUT_VERSION = 1
 TILE_CACHE_SECONDS = 7 * 24 * 3600
@@ -47,7 +48,7 @@ class Atlas:
 
     @property
     def url(self) -> str:
-        return default_storage.url(self.name)
+        return signed_url(self.name)  # valid MEDIA_URL_EXPIRY_SECONDS, ample for a session
 
     @property
     def width(self) -> int:

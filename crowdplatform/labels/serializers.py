@@ -28,6 +28,7 @@ from crowdplatform.labels.models import Attribute, AttributeGroup, Label
 from crowdplatform.labels.services.labels import MAX_MIN_MATCHES, bbox_check
 from crowdplatform.media.images import ImageRejected, image_verify
 from crowdplatform.media.models import Image
+from crowdplatform.media.signing import signed_url
 
 # ASCII digits only: "²".isdigit() is true and "--5" passes lstrip("-"), int() takes neither.
 INTEGER_TEXT = re.compile(r"-?[0-9]+")
@@ -158,7 +159,7 @@ class ImageSerializer(serializers.ModelSerializer):
 
     def get_url(self, obj: Image) -> str:
         request = self.context.get("request")
-        url = obj.file.url
+        url = signed_url(obj.file.name)  # expires: fetch the image again for a fresh one
         return request.build_absolute_uri(url) if request is not None else url
 
 

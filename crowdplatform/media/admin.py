@@ -11,6 +11,7 @@ from crowdplatform.core.tenancy import TenantAdminMixin
 from crowdplatform.media import services
 from crowdplatform.media.images import ImageRejected, image_verify
 from crowdplatform.media.models import Image
+from crowdplatform.media.signing import signed_url
 
 
 def thumbnail_html(image: Image | None, bbox: list[int] | None = None, height: int = 56) -> str:
@@ -33,7 +34,7 @@ def thumbnail_html(image: Image | None, bbox: list[int] | None = None, height: i
         '<img src="{}" alt="" style="width:100%;height:100%;object-fit:fill">{}</span>',
         width,
         height,
-        image.file.url,
+        signed_url(image.file.name),
         box,
     )
 

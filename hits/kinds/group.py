@@ -34,6 +34,7 @@ from typing import Any
 from django.utils.html import escape, format_html, format_html_join
 
 from crowdplatform.media.models import Image, ImageUpload
+from crowdplatform.media.signing import item_url, media_reference
 from crowdplatform.quality.partition import PartitionConsensus, partition_ari, trivial_partition
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import reject_unknown
@@ -114,8 +115,8 @@ def images_resolve(
     for field, image_id in refs:
         if image_id not in urls:
             raise KindValidationError({field: f"no image with id {image_id}"})
-    storage = Image._meta.get_field("file").storage
-    return {pk: storage.url(name) for pk, name in urls.items()}
+    # unsigned references: pages sign them when rendered (crowdplatform.media.signing)
+    return {pk: media_reference(name) for pk, name in urls.items()}
 
 
 def _number(
@@ -313,7 +314,7 @@ def render_bins(
     answer: Mapping[str, Any], payload: Mapping[str, Any], *, thumb_px: int = 56
 ) -> str:
     """Bins as rows of crop thumbnails (inline styles: readable in the admin unstyled)."""
-    urls = {c["id"]: c["image_url"] for c in payload.get("crops", [])}
+    urls = {c["id"]: item_url(c, "image_url") for c in payload.get("crops", [])}
     rows = []
     for n, members in enumerate(answer.get("bins") or [], start=1):
         thumbs = format_html_join(

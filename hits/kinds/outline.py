@@ -55,6 +55,7 @@ from django.utils.safestring import SafeString, mark_safe
 from scipy.optimize import linear_sum_assignment
 
 from crowdplatform.media.models import Image, ImageUpload
+from crowdplatform.media.signing import item_url, media_reference
 from crowdplatform.quality import coco
 from crowdplatform.quality.geometry import (
     DEFAULT_MIN_AREA,
@@ -522,7 +523,7 @@ def svg_html(
     if payload.get("image_url"):
         image = format_html(
             '<image href="{}" x="0" y="0" width="{}" height="{}" preserveAspectRatio="none"/>',
-            payload["image_url"],
+            item_url(dict(payload), "image_url"),
             width,
             height,
         )
@@ -585,7 +586,7 @@ class OutlineKind:
         if image is None:
             raise KindValidationError({"image_id": f"no image with id {shape['image_id']}"})
         return clean_payload(
-            payload, image_width=image.width, image_height=image.height, image_url=image.file.url
+            payload, image_width=image.width, image_height=image.height, image_url=media_reference(image.file.name)
         )
 
     def validate_payload_for_owner(

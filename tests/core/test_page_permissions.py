@@ -14,7 +14,7 @@ from tests.factories import UserFactory
 
 pytestmark = pytest.mark.django_db
 
-PUBLIC, LOGIN = "public", "login"
+PUBLIC, LOGIN, SIGNED = "public", "login", "signed"
 
 PAGE_RULES: dict[str, str] = {
     "home": PUBLIC,
@@ -39,6 +39,8 @@ PAGE_RULES: dict[str, str] = {
     "hits:accept": LOGIN,
     "play": LOGIN,
     "leaderboard": LOGIN,
+    # anyone holding a signed URL, nobody else (tests/media/test_media_urls.py)
+    "media": SIGNED,
 }
 
 
@@ -56,7 +58,7 @@ def pages() -> dict[str, str]:
     """name -> route of every page (the admin and /api/v1/ have their own tests)."""
     out = {}
     for route, name in _walk(get_resolver()):
-        if route.startswith(("admin/", "api/v1/", "^api/")) or route.startswith("^media"):
+        if route.startswith(("admin/", "api/v1/", "^api/")):
             continue
         assert name, f"the page {route!r} has no URL name"
         out[name] = route
@@ -90,6 +92,16 @@ def test_public_pages_open_without_a_login(name):
     assert response.status_code in (200, 404), name  # 404: page 1 of an object that is not there
     if response.status_code == 302:
         assert "/accounts/login/" not in response["Location"]
+
+
+@pytest.mark.parametrize("name", sorted(n for n, rule in PAGE_RULES.items() if rule == SIGNED))
+def test_signed_pages_refuse_anyone_without_a_signature(name, worker):
+    path = concrete(pages()[name])
+    signed_in = Client()
+    signed_in.force_login(worker)
+    for client in (Client(), signed_in):
+        assert client.get(path).status_code == 403, path
+        assert client.get(path + "?expires=9999999999&signature=x").status_code == 403, path
 
 
 def test_the_admin_lets_in_staff_only(worker):

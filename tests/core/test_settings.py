@@ -98,23 +98,37 @@ def test_production_refuses_to_start_without_redis():
     assert "REDIS_URL is not set" in result.stderr
 
 
-def test_production_does_not_serve_media_unless_told_to():
-    code = "import crowdplatform.settings as s; print(s.SERVE_MEDIA)"
+def test_media_storage_is_local_or_s3_and_s3_uses_the_presigning_backend():
+    code = (
+        "import crowdplatform.settings as s; "
+        "print(s.MEDIA_STORAGE, s.STORAGES['default']['BACKEND'], s.MEDIA_URL)"
+    )
     base = {
         "DJANGO_ENV": "production",
         "DJANGO_SECRET_KEY": "test-" + "k9Xw2Lq7Zr" * 6,
         "DJANGO_ALLOWED_HOSTS": "a.org",
         "REDIS_URL": REDIS,
     }
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("DJANGO_", "SERVE_"))}
-    off = subprocess.run(
-        [sys.executable, "-c", code], env={**env, **base}, capture_output=True, text=True, cwd=ROOT
-    )
-    on = subprocess.run(
-        [sys.executable, "-c", code],
-        env={**env, **base, "SERVE_MEDIA": "1"},
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-    )
-    assert (off.stdout.strip(), on.stdout.strip()) == ("False", "True"), off.stderr + on.stderr
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith(("DJANGO_", "MEDIA_", "AWS_", "SERVE_"))
+    }
+
+    def run(**extra):
+        result = subprocess.run(
+            [sys.executable, "-c", code],
+            env={**env, **base, **extra},
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert result.returncode == 0, result.stderr
+        return result.stdout.split()
+
+    assert run() == ["local", "django.core.files.storage.FileSystemStorage", "media/"]
+    assert run(MEDIA_STORAGE="s3", MEDIA_BASE_URL="https://media.a.org/media/") == [
+        "s3",
+        "crowdplatform.core.storage.MediaS3Storage",
+        "https://media.a.org/media/",
+    ]

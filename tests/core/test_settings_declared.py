@@ -30,7 +30,7 @@ def test_docs_settings_md_is_the_table_of_the_declarations():
     generated = text.split("<!-- generated: python manage.py settings_doc -->\n", 1)[1]
     generated = generated.split("<!-- end generated -->", 1)[0]
     assert generated == table, "docs/settings.md is stale: regenerate it with settings_doc"
-    documented = set(re.findall(r"^\| `([A-Z_]+)` \|", generated, re.M))
+    documented = set(re.findall(r"^\| `([A-Z0-9_]+)` \|", generated, re.M))
     declared = {d.name for d in settings.APP_SETTINGS}
     assert documented == declared
 

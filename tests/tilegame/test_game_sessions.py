@@ -74,7 +74,7 @@ def test_the_atlas_is_one_image_with_every_tile_and_is_reused(worker_client, gro
         assert image.format in ("PNG", "WEBP") and name.endswith(image.format.lower())
         assert image.size == (atlas["width"], atlas["height"])
         assert atlas["width"] == atlas["columns"] * atlas["tile_size"]
-    assert atlas["url"].endswith(name.split("/")[-1])
+    assert atlas["url"].split("?")[0].endswith(name.split("/")[-1])  # signed: ?expires=&signature=
     # the same tiles in the same order are compiled once
     session = GameSession.objects.get(pk=data["id"])
     from tilegame.atlas import atlas_build
