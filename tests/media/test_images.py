@@ -43,7 +43,9 @@ def test_accepted_formats_report_size_and_hash(fmt):
     data = png_bytes(40, 30, fmt=fmt)
     verified = image_verify(data)
     assert (verified.format, verified.width, verified.height) == (fmt, 40, 30)
-    assert verified.sha256 == hashlib.sha256(data).hexdigest()
+    # the hash of what is stored (the re-encoded bytes), which a download can be checked by
+    assert verified.sha256 == hashlib.sha256(verified.data).hexdigest()
+    assert PILImage.open(io.BytesIO(verified.data)).format == fmt
 
 
 def test_other_formats_and_non_images_are_refused():
@@ -103,14 +105,15 @@ def test_upload_returns_the_image_and_an_identical_upload_the_same_one(robot_api
     first = robot_api.post("/api/v1/images/", {"file": upload_file(data)}, format="multipart")
     assert first.status_code == 201, first.content
     body = first.json()
-    assert body["sha256"] == hashlib.sha256(data).hexdigest()
+    stored_bytes = image_verify(data).data
+    assert body["sha256"] == hashlib.sha256(stored_bytes).hexdigest()
     assert (body["width"], body["height"]) == (64, 48)
     again = robot_api.post("/api/v1/images/", {"file": upload_file(data)}, format="multipart")
     assert again.status_code == 200
     assert again.json()["id"] == body["id"]
     assert Image.objects.count() == 1
     stored = Image.objects.get()
-    assert (settings.MEDIA_ROOT / stored.file.name).read_bytes() == data
+    assert (settings.MEDIA_ROOT / stored.file.name).read_bytes() == stored_bytes
     assert robot_api.get(f"/api/v1/images/{body['id']}/").json()["sha256"] == body["sha256"]
 
 
