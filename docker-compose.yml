@@ -1,5 +1,5 @@
-# Production-like deployment: PostgreSQL, Redis, web (gunicorn), worker and beat (Celery).
-# Copy .env.example to .env and set DJANGO_SECRET_KEY before `docker compose up -d`.
+# Production-like deployment: PostgreSQL, Redis, MinIO (uploads), web (gunicorn), worker and
+# beat (Celery). Copy .env.example to .env and set DJANGO_SECRET_KEY before `docker compose up -d`.
 name: crowdplatform
 
 x-app: &app
@@ -14,15 +14,22 @@ x-app: &app
     REDIS_URL: redis://redis:6379/0
     # One TLS proxy in front appends the client's address to X-Forwarded-For.
     TRUSTED_PROXY_COUNT: "1"
-    # Uploads: until a proxy or storage service serves /media/, the app does (opt-in).
-    SERVE_MEDIA: "1"
-  volumes:
-    - media:/app/media
+    # Uploads live in MinIO (S3 API), private; browsers and robots get presigned URLs
+    # naming MEDIA_PUBLIC_URL, a host of its own (never the app's origin: docs/deploy.md).
+    MEDIA_STORAGE: s3
+    AWS_S3_ENDPOINT_URL: http://minio:9000
+    MEDIA_S3_PUBLIC_ENDPOINT_URL: ${MEDIA_PUBLIC_URL:-http://localhost:9000}
+    AWS_STORAGE_BUCKET_NAME: crowdplatform-media
+    AWS_S3_REGION_NAME: us-east-1
+    AWS_ACCESS_KEY_ID: ${MINIO_ROOT_USER:-crowdmedia}
+    AWS_SECRET_ACCESS_KEY: ${MINIO_ROOT_PASSWORD:-crowdmedia-change-me}
   depends_on:
     db:
       condition: service_healthy
     redis:
       condition: service_healthy
+    minio-bucket:
+      condition: service_completed_successfully
   restart: unless-stopped
 
 services:
@@ -53,6 +60,39 @@ services:
       retries: 20
     restart: unless-stopped
 
+  minio:
+    image: minio/minio:RELEASE.2025-04-22T22-12-26Z
+    command: ["server", "/data", "--address", ":9000", "--console-address", ":9001"]
+    environment:
+      MINIO_ROOT_USER: ${MINIO_ROOT_USER:-crowdmedia}
+      MINIO_ROOT_PASSWORD: ${MINIO_ROOT_PASSWORD:-crowdmedia-change-me}
+    volumes:
+      - miniodata:/data
+    ports:
+      # the media host: put it behind its own name and TLS (e.g. https://media.example.org)
+      - "${MEDIA_PORT:-9000}:9000"
+    healthcheck:
+      test: ["CMD", "mc", "ready", "local"]
+      interval: 5s
+      timeout: 3s
+      retries: 20
+    restart: unless-stopped
+
+  # Creates the private bucket once (no anonymous read: objects only by presigned URL).
+  minio-bucket:
+    image: minio/mc:RELEASE.2025-04-16T18-13-26Z
+    depends_on:
+      minio:
+        condition: service_healthy
+    environment:
+      MINIO_ROOT_USER: ${MINIO_ROOT_USER:-crowdmedia}
+      MINIO_ROOT_PASSWORD: ${MINIO_ROOT_PASSWORD:-crowdmedia-change-me}
+    entrypoint: >-
+      sh -c "mc alias set local http://minio:9000 \"$$MINIO_ROOT_USER\" \"$$MINIO_ROOT_PASSWORD\" &&
+             mc mb --ignore-existing local/crowdplatform-media &&
+             mc anonymous set none local/crowdplatform-media"
+    restart: "no"
+
   web:
     <<: *app
     command: >-
@@ -78,4 +118,4 @@ services:
 volumes:
   pgdata:
   redisdata:
-  media:
+  miniodata:
