@@ -752,7 +752,7 @@ REST_FRAMEWORK = {
         "user": API_THROTTLE_USER,  # noqa: F821
         "robot": API_THROTTLE_ROBOT,  # noqa: F821
     },
-    "DEFAULT_SCHEMA_CLASS": "drf_spectacular.openapi.AutoSchema",
+    "DEFAULT_SCHEMA_CLASS": "crowdplatform.core.schema.AutoSchema",  # shared error responses
     "EXCEPTION_HANDLER": "crowdplatform.core.api.exception_handler",
     "TEST_REQUEST_DEFAULT_FORMAT": "json",
 }

@@ -19,6 +19,7 @@ from django.core.exceptions import (
 from django.core.exceptions import ValidationError as DjangoValidationError
 from django.http import Http404, JsonResponse
 from django.urls import Resolver404, resolve
+from django.views.decorators.csrf import csrf_exempt
 from rest_framework import exceptions, serializers, status
 from rest_framework.pagination import PageNumberPagination
 from rest_framework.response import Response
@@ -48,11 +49,38 @@ def with_retry_after(response):
 
 
 class Pagination(PageNumberPagination):
-    """Page-number pagination: ``?page=N&page_size=M`` (at most 200)."""
+    """Page-number pagination: ``?page=N&page_size=M`` (at most 200 a page).
+
+    Both are whole numbers from 1, as the schema says: a ``page_size`` that is not one
+    (``null``, ``abc``, ``0``) is a 400 naming it, not silently the default; a larger one
+    than 200 gets 200. A page past the end is a 404 (``last`` is not a page number here).
+    """
 
     page_size = 50
     page_size_query_param = "page_size"
     max_page_size = 200
+    last_page_strings = ()
+
+    def get_page_size(self, request):
+        raw = request.query_params.get(self.page_size_query_param)
+        if raw is None:
+            return self.page_size
+        if not raw.isascii() or not raw.isdigit() or int(raw) < 1:
+            raise exceptions.ValidationError(
+                {
+                    self.page_size_query_param: [
+                        f"A whole number from 1 (at most {self.max_page_size} are returned)."
+                    ]
+                }
+            )
+        return min(int(raw), self.max_page_size)
+
+    def get_schema_operation_parameters(self, view):
+        parameters = super().get_schema_operation_parameters(view)
+        for parameter in parameters:
+            if parameter["name"] in (self.page_query_param, self.page_size_query_param):
+                parameter["schema"] = {**parameter["schema"], "minimum": 1}
+        return parameters
 
 
 #: Unknown fields named in a 400; the rest are counted.
@@ -75,6 +103,7 @@ class RejectUnknownFields:
 
     def to_internal_value(self, data):
         errors = _unknown_field_errors(data, self.fields)  # type: ignore[attr-defined]
+        errors.update(_not_text_errors(data, self.fields))  # type: ignore[attr-defined]
         try:
             value = super().to_internal_value(data)  # type: ignore[misc]
         except serializers.ValidationError as exc:
@@ -90,6 +119,35 @@ class RejectUnknownFields:
         if errors:
             raise serializers.ValidationError(errors)
         return value
+
+
+NOT_TEXT = "Not a valid string: give this field as JSON text (in quotes)."
+
+
+def _not_text_errors(data: Any, fields: Any) -> dict[str, list[str]]:
+    """A JSON number or boolean where the schema says text is refused, not turned into text.
+
+    DRF's ``CharField`` takes ``5`` as ``"5"``; the schema says ``string``, and a client
+    sending a number has most likely put a value in the wrong field. Form data is all
+    text and is not affected.
+    """
+    if not isinstance(data, dict):
+        return {}
+    errors: dict[str, list[str]] = {}
+    for name, field in fields.items():
+        if field.read_only or name not in data:
+            continue
+        value = data[name]
+        if isinstance(field, serializers.CharField) and isinstance(value, int | float):
+            errors[name] = [NOT_TEXT]
+        elif (
+            isinstance(field, serializers.ListField)
+            and isinstance(field.child, serializers.CharField)
+            and isinstance(value, list)
+            and any(isinstance(item, int | float) for item in value)
+        ):
+            errors[name] = [NOT_TEXT]
+    return errors
 
 
 def _unknown_field_errors(data: Any, fields: Any) -> dict[str, list[str]]:
@@ -195,6 +253,7 @@ def exception_handler(exc: Exception, context: dict[str, Any]):
     return response
 
 
+@csrf_exempt  # changes nothing: a POST to an unknown API URL is a JSON 404, not a CSRF page
 def api_not_found(request, *args: Any, **kwargs: Any) -> JsonResponse:
     """The catch-all under /api/: an unknown URL is a JSON 404, never an HTML page.
 

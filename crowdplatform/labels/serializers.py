@@ -38,7 +38,16 @@ def _client(serializer: serializers.Serializer):
     return serializer.context["client"]
 
 
-@extend_schema_field({"type": "array", "items": {"type": "integer"}, "minItems": 4, "maxItems": 4})
+@extend_schema_field(
+    {
+        "type": "array",
+        "items": {"type": "integer", "minimum": 0},
+        "minItems": 4,
+        "maxItems": 4,
+        "description": "[x, y, w, h] in pixels of the upright image: x, y >= 0; w, h >= 1; "
+        "the box inside the image.",
+    }
+)
 class BBoxField(serializers.Field):
     """``[x, y, w, h]``: four integers, ``x, y >= 0``, ``w, h > 0``."""
 
