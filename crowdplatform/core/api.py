@@ -138,14 +138,12 @@ def _not_text_errors(data: Any, fields: Any) -> dict[str, list[str]]:
         if field.read_only or name not in data:
             continue
         value = data[name]
+        if isinstance(field, serializers.ListField) and isinstance(value, list):
+            field, value = (
+                field.child,
+                next((item for item in value if isinstance(item, int | float)), None),
+            )
         if isinstance(field, serializers.CharField) and isinstance(value, int | float):
-            errors[name] = [NOT_TEXT]
-        elif (
-            isinstance(field, serializers.ListField)
-            and isinstance(field.child, serializers.CharField)
-            and isinstance(value, list)
-            and any(isinstance(item, int | float) for item in value)
-        ):
             errors[name] = [NOT_TEXT]
     return errors
 

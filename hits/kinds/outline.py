@@ -586,7 +586,10 @@ class OutlineKind:
         if image is None:
             raise KindValidationError({"image_id": f"no image with id {shape['image_id']}"})
         return clean_payload(
-            payload, image_width=image.width, image_height=image.height, image_url=media_reference(image.file.name)
+            payload,
+            image_width=image.width,
+            image_height=image.height,
+            image_url=media_reference(image.file.name),
         )
 
     def validate_payload_for_owner(

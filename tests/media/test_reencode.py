@@ -84,9 +84,10 @@ def test_png_polyglots_are_stored_without_their_payload(robot_api, settings, lab
     with PILImage.open(io.BytesIO(stored)) as back:
         assert back.format == "PNG" and back.size == (48, 32)
         assert "Comment" not in back.info
-        assert back.convert("RGB").tobytes() == PILImage.open(io.BytesIO(clean)).convert(
-            "RGB"
-        ).tobytes()
+        assert (
+            back.convert("RGB").tobytes()
+            == PILImage.open(io.BytesIO(clean)).convert("RGB").tobytes()
+        )
     # the same pixels with and without the payload are one image (sha256 of stored bytes)
     assert _upload(robot_api, clean).pk == image.pk
     assert Image.objects.count() == 1

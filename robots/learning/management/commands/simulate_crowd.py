@@ -17,8 +17,8 @@ robot do goes over HTTP. The players' pace follows ``TILEGAME_ACTION_BURST`` and
 ``TILEGAME_ACTIONS_PER_SECOND`` of this process's settings (``--burst``/``--rate`` for a
 server configured otherwise).
 
-The players recognise unknown tiles by looking at the session's atlas, so the server
-must serve media (``SERVE_MEDIA``, on in development, or a proxy). They play at ``--pace``
+The players recognise unknown tiles by looking at the session's atlas, fetched by the
+signed URL the session gives (local media or S3, see ``crowdplatform.media.signing``). They play at ``--pace``
 (default 0.9) of the rate the server allows, far faster than people: ``actual / ETA``
 shows how the ETA's ``c_m`` compares with that pace (``--calibrate`` lets the platform's own
 re-estimation run before each mix's requests). ``--workers`` HIT workers (default 20;
