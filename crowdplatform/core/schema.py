@@ -118,6 +118,9 @@ class AutoSchema(SpectacularAutoSchema):
         responses = operation.setdefault("responses", {})
         for code in self.error_codes(operation):
             responses.setdefault(code, self._error_response(code))
+        for code in ("429", "503"):  # also when a view declares its own body for them
+            if code in responses:
+                responses[code].setdefault("headers", RETRY_AFTER)
         return operation
 
     def map_parsers(self) -> list[str]:

@@ -179,16 +179,23 @@ def test_a_nul_or_lone_surrogate_in_any_string_is_a_400_naming_its_path(world, t
 
 
 def test_a_nul_in_a_form_field_is_a_400_naming_it(world):
+    """Every operation whose view also reads HTML forms (the schema declares JSON only for
+    them, crowdplatform.core.schema): a form field with a NUL is refused like JSON text."""
     tried = 0
-    for method, path, op in FORM_OPERATIONS:
-        content = op["requestBody"]["content"]["application/x-www-form-urlencoded"]
-        properties = _resolve(content["schema"]).get("properties") or {}
+    for method, path, op in FORM_OPERATIONS + JSON_OPERATIONS:
+        content = op["requestBody"]["content"]
+        schema = (content.get("application/x-www-form-urlencoded") or content["application/json"])[
+            "schema"
+        ]
+        properties = _resolve(schema).get("properties") or {}
         strings = [n for n, sub in properties.items() if _resolve(sub).get("type") == "string"]
         if not strings:
             continue
-        tried += 1
         body = urlencode(dict.fromkeys(strings, NUL))
         response = _call(world, method, path, body, "application/x-www-form-urlencoded")
+        if response.status_code == 415:  # this view reads JSON only
+            continue
+        tried += 1
         assert response.status_code == 400, (method, path, response.content)
         [(field, messages)] = response.json().items()
         assert field in strings and "NUL" in messages[0]
