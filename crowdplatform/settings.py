@@ -79,9 +79,15 @@ def _rate_check(value: str) -> str | None:
 
 
 def _media_url_check(value: str) -> str | None:
-    if not value or (value.endswith("/") and value.startswith(("/", "http://", "https://"))):
+    from urllib.parse import urlsplit
+
+    if not value:
         return None
-    return f"{value!r} is not a /path/ or an http(s) URL ending in /"
+    if not value.endswith("/") or not value.startswith(("/", "http://", "https://")):
+        return f"{value!r} is not a /path/ or an http(s) URL ending in /"
+    if not urlsplit(value).path.strip("/"):
+        return f"{value!r} needs a path of its own, e.g. https://media.example.org/media/"
+    return None
 
 
 APP_SETTINGS: list[Setting] = [

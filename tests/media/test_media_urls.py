@@ -176,3 +176,16 @@ def test_s3_uploads_go_to_the_bucket_and_urls_are_presigned_for_the_public_host(
     assert query["response-content-disposition"][0].startswith("inline")
     # and nothing is served from this site's /media/ for an S3 deployment's names
     assert Client().get(f"/media/{stored.file.name}").status_code in (403, 404)
+
+
+def test_a_media_base_url_without_a_path_of_its_own_is_refused_by_the_check(settings):
+    from django.core.checks import run_checks
+
+    def problems():
+        return [e.msg for e in run_checks() if e.id == "core.E002" and "MEDIA_BASE_URL" in e.hint]
+
+    settings.MEDIA_BASE_URL = "https://media.example.org/media/"
+    assert problems() == []
+    for bad in ("https://media.example.org/", "media", "ftp://x/media/"):
+        settings.MEDIA_BASE_URL = bad
+        assert problems(), bad
