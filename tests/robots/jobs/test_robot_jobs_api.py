@@ -141,12 +141,16 @@ def test_people_and_anonymous_callers_are_refused(arm, worker_client, anon_clien
 
 def test_the_schema_documents_every_status_of_the_robot_job_operations():
     paths = SchemaGenerator().get_schema(request=None, public=True)["paths"]
+    # every operation also has the shared errors of crowdplatform.core.schema: 429 and
+    # 503 everywhere, 404 for a paged list, 409 for a write, 413/415 with a body
+    shared = {"429", "503"}
+    body = {"409", "413", "415"}
     expected = {
-        (BASE, "get"): {"200", "400", "401", "403"},
-        (BASE + "{id}/", "get"): {"200", "401", "403", "404"},
-        (BASE + "claim/", "post"): {"200", "400", "401", "403"},
-        (BASE + "{id}/progress/", "post"): {"200", "400", "401", "403", "404", "409"},
-        (BASE + "{id}/outcome/", "post"): {"200", "400", "401", "403", "404", "409"},
+        (BASE, "get"): {"200", "400", "401", "403", "404"} | shared,
+        (BASE + "{id}/", "get"): {"200", "400", "401", "403", "404"} | shared,
+        (BASE + "claim/", "post"): {"200", "400", "401", "403"} | body | shared,
+        (BASE + "{id}/progress/", "post"): {"200", "400", "401", "403", "404"} | body | shared,
+        (BASE + "{id}/outcome/", "post"): {"200", "400", "401", "403", "404"} | body | shared,
     }
     for (path, method), codes in expected.items():
         assert set(paths[path][method]["responses"]) == codes, (path, method)
