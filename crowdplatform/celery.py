@@ -38,9 +38,21 @@ def beat_schedule() -> dict[str, dict]:
         "hits: expire overdue assignments": {"task": "hits.expire_assignments", "schedule": hits},
         "hits: auto-approve submitted work": {"task": "hits.auto_approve", "schedule": hits},
         "hits: finish expired campaigns": {"task": "hits.finish_campaigns", "schedule": hits},
+        "hits: advance pipelines whose stage is complete": {
+            "task": "hits.pipelines_sweep",
+            "schedule": float(settings.PIPELINE_SWEEP_SECONDS),
+        },
         "labels: re-estimate the matching constant c_m": {
             "task": "labels.matching_constant_estimate",
             "schedule": float(settings.LABELS_CM_ESTIMATE_SECONDS),
+        },
+        "tilegame: players' skill (Dawid-Skene over matches, honeypots)": {
+            "task": "tilegame.player_skills_refresh",
+            "schedule": float(settings.LABELS_SKILL_REFRESH_SECONDS),
+        },
+        "hits: workers' gold accuracy into their skill": {
+            "task": "hits.worker_gold_refresh",
+            "schedule": float(settings.LABELS_SKILL_REFRESH_SECONDS),
         },
         "webhooks: re-enqueue lost deliveries": {
             "task": "webhooks.sweep",
@@ -48,6 +60,10 @@ def beat_schedule() -> dict[str, dict]:
         },
         "jobs: return robot jobs with an expired lease to pending": {
             "task": "jobs.requeue_expired",
+            "schedule": float(settings.ROBOT_JOB_SWEEP_SECONDS),
+        },
+        "jobs: create the jobs of triggers whose enqueue was lost": {
+            "task": "jobs.dispatch_fired",
             "schedule": float(settings.ROBOT_JOB_SWEEP_SECONDS),
         },
     }

@@ -11,6 +11,7 @@ from rest_framework import serializers
 
 from crowdplatform.core import http
 from crowdplatform.core.api import RejectUnknownFields
+from crowdplatform.core.jobspec import JobSpecField
 
 from .kinds import KindValidationError
 from .models import Campaign, QualificationRequirement
@@ -75,6 +76,8 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
         ),
     )
 
+    on_finish_job = JobSpecField()
+
     def validate_callback_url(self, value: str) -> str:
         if value:
             try:
@@ -135,6 +138,7 @@ class CampaignCreateSerializer(RejectUnknownFields, serializers.Serializer):
             ],
             "publish": d["publish"],
             "callback_url": d["callback_url"],
+            "on_finish_job": d.get("on_finish_job"),
             **owner,
         }
 
@@ -167,6 +171,11 @@ class CampaignSerializer(serializers.ModelSerializer):
     requirements = RequirementOutSerializer(many=True, read_only=True)
     gold_hits = serializers.SerializerMethodField()
     callback_url = serializers.CharField(read_only=True, help_text='"" when none was given.')
+    on_finish_job = serializers.JSONField(
+        read_only=True,
+        allow_null=True,
+        help_text="The robot job made for you when the campaign finishes, or null.",
+    )
     # Plain text, not an enum: "status" enums of other apps would collide in the schema.
     status = serializers.CharField(
         read_only=True, help_text="draft | published | paused | finished"
@@ -187,6 +196,7 @@ class CampaignSerializer(serializers.ModelSerializer):
             "auto_approval_delay_seconds",
             "config",
             "callback_url",
+            "on_finish_job",
             "status",
             "requirements",
             "progress",
@@ -229,7 +239,16 @@ class HitResultSerializer(serializers.Serializer):
     is_gold = serializers.BooleanField()
     answers = AnswerSerializer(many=True)
     aggregate = serializers.JSONField(
-        allow_null=True, help_text="The kind's aggregate of the approved answers (null if none)."
+        allow_null=True,
+        help_text=(
+            "The kind's aggregate of the approved answers (null if none); for a HIT a "
+            'supervisor decided, {"adjudicated": true, "answer": <the answer that stands>}.'
+        ),
+    )
+    adjudication = serializers.JSONField(
+        required=False,
+        allow_null=True,
+        help_text="A supervisor's final decision: decision, assignment_id, answer, reason.",
     )
 
 

@@ -2,7 +2,7 @@
 
 from django.urls import path
 
-from . import views, views_external
+from . import views, views_external, views_supervise
 
 app_name = "hits"
 
@@ -28,10 +28,17 @@ urlpatterns = [
         name="submit",
     ),
     path(
+        "hits/assignments/<int:assignment_id>/reaccept/",
+        views.assignment_reaccept_view,
+        name="reaccept",
+    ),
+    path(
         "hits/assignments/<int:assignment_id>/return/",
         views.assignment_return_view,
         name="return",
     ),
+    path("hits/supervise/", views_supervise.supervise_queue, name="supervise"),
+    path("hits/supervise/<int:hit_id>/", views_supervise.supervise_item, name="supervise-item"),
     path("hits/<int:hit_id>/", views.hit_preview, name="preview"),
     path("hits/<int:hit_id>/accept/", views.hit_accept, name="accept"),
 ]

@@ -13,6 +13,8 @@
   honeypot reliability of one player.
 * **HoneypotResult** -- one match of a honeypot tile: what the player claimed and whether
   it was the ground truth.
+* **HeldBackLabel** -- a ground-truth label held back for honeypots (never a known tile);
+  **HoneypotPool** -- a group seen from that pool, for the admin's warnings.
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ class GameSession(models.Model):
     The verified state (the engine's tile codes, the attribute behind each code, the last
     verified state as canonical JSON, how many actions are verified and their digest,
     mirrored numbers for queries, the refusal counter, the atlas) is written only while
-    the row is locked. ``last_activity_at`` is bumped on every accepted proof; the label
+    the row is locked. ``action_budget`` / ``action_budget_at`` are the move budget, a
+    token bucket (:func:`tilegame.selectors.action_budget`). ``last_activity_at`` is
+    bumped on every accepted proof; the label
     system counts a player as active while a session of theirs is active and touched.
     """
 
@@ -77,6 +81,13 @@ class GameSession(models.Model):
     )
     xp = models.PositiveIntegerField(default=0)
     refusals = models.PositiveIntegerField(default=0)
+    action_budget = models.FloatField(
+        default=0.0,
+        help_text="Actions the session may still send, as of action_budget_at (token bucket).",
+    )
+    action_budget_at = models.DateTimeField(
+        null=True, blank=True, help_text="When action_budget was last updated (empty: full)."
+    )
     closed_reason = models.CharField(
         max_length=16, choices=Closed.choices, default=Closed.OPEN, blank=True
     )
@@ -211,6 +222,11 @@ class PlayerStats(models.Model):
     total_score = models.PositiveBigIntegerField(default=0)
     best_score = models.PositiveIntegerField(default=0)
     matches = models.PositiveIntegerField(default=0, help_text="Matches recorded on requests.")
+    images_labelled = models.PositiveIntegerField(
+        default=0,
+        help_text="Unknown tiles matched (requests and honeypots alike): the one counter "
+        "the player sees.",
+    )
     honeypot_seen = models.PositiveIntegerField(default=0)
     honeypot_correct = models.PositiveIntegerField(default=0)
     reliability = models.FloatField(
@@ -266,7 +282,41 @@ class HoneypotResult(models.Model):
         return f"honeypot {self.label_id} by {self.player}: {'right' if self.correct else 'wrong'}"
 
 
+class HeldBackLabel(models.Model):
+    """A ground-truth label held back for honeypots: never drawn as a known tile.
+
+    The pool of a group (:func:`tilegame.services.honeypot_pool_fill`): per attribute with
+    ``n >= 2`` ground-truth labels, ``min(n - 1, max(1, ceil(TILEGAME_HONEYPOT_SHARE x n)))``
+    of them, chosen among those never shown as known tiles. A label stays in the pool
+    once it is there (only ground-truth labels are drawn from it).
+    """
+
+    label = models.OneToOneField(
+        Label, on_delete=models.CASCADE, primary_key=True, related_name="held_back"
+    )
+    group = models.ForeignKey(AttributeGroup, on_delete=models.CASCADE, related_name="+")
+    attribute = models.ForeignKey(Attribute, on_delete=models.CASCADE, related_name="+")
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["group_id", "attribute_id", "label_id"]
+        indexes = [models.Index(fields=["group", "attribute"], name="tilegame_heldback_group_idx")]
+
+    def __str__(self) -> str:
+        return f"label {self.label_id} held back for honeypots"
+
+
+class HoneypotPool(AttributeGroup):
+    """An attribute group seen from its honeypot pool (the admin's warnings)."""
+
+    class Meta:
+        proxy = True
+        verbose_name = "honeypot pool"
+
+
 __all__ = [
+    "HeldBackLabel",
+    "HoneypotPool",
     "GameSession",
     "HoneypotResult",
     "MoveBatch",

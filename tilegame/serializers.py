@@ -5,7 +5,7 @@ from __future__ import annotations
 from rest_framework import serializers
 
 from crowdplatform.core.api import RejectUnknownFields
-from tilegame import conf
+from tilegame import conf, engine
 
 # No session gets anywhere near this many actions; a larger ``start`` could not even be
 # stored with a refusal (it was a 500 before this bound).
@@ -38,7 +38,19 @@ class MovesSerializer(RejectUnknownFields, serializers.Serializer):
         limit = conf.max_actions_per_batch()
         if len(value) > limit:
             raise serializers.ValidationError(f"Send at most {limit} actions at once.")
-        return value
+        return normalised_actions(value)
+
+
+def normalised_actions(actions: list) -> list:
+    """The actions as they are stored: integral floats as integers (``3.0`` is ``3``); a
+    number that is not an integer is a 400 naming the action."""
+    out = []
+    for k, action in enumerate(actions):
+        try:
+            out.append(engine.normalise_action(action))
+        except engine.ReplayError as exc:
+            raise serializers.ValidationError(f"Action {k}: {exc.detail}.") from exc
+    return out
 
 
 class AtlasSerializer(serializers.Serializer):
@@ -68,6 +80,12 @@ class LevelInfoSerializer(serializers.Serializer):
     boosters = serializers.DictField(child=serializers.IntegerField())
 
 
+class MoveBudgetSerializer(serializers.Serializer):
+    burst = serializers.IntegerField(help_text="The most new actions one batch may hold.")
+    per_second = serializers.FloatField(help_text="How fast the budget refills.")
+    available = serializers.IntegerField(help_text="New actions the budget holds now.")
+
+
 class SessionSerializer(serializers.Serializer):
     id = serializers.IntegerField()
     status = serializers.CharField()
@@ -92,6 +110,7 @@ class SessionSerializer(serializers.Serializer):
     refusals = serializers.IntegerField()
     actions_verified = serializers.IntegerField()
     digest = serializers.CharField()
+    move_budget = MoveBudgetSerializer()
     state = serializers.DictField(help_text="The verified engine state (resync from it).")
     created_at = serializers.DateTimeField()
 
@@ -156,9 +175,9 @@ class PlayerSerializer(serializers.Serializer):
     games = serializers.IntegerField()
     total_score = serializers.IntegerField()
     best_score = serializers.IntegerField()
-    matches = serializers.IntegerField()
-    reliability = serializers.FloatField()
-    honeypot_matches = serializers.IntegerField()
+    images_labelled = serializers.IntegerField(
+        help_text="Unknown tiles the player has matched (every kind alike)."
+    )
     boosters = serializers.DictField(child=serializers.IntegerField())
     next_start_level = serializers.IntegerField()
     rank = serializers.IntegerField(allow_null=True)

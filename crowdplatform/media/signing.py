@@ -17,17 +17,19 @@ The expiry is rounded up to a multiple of half the lifetime, so a page asked for
 a row gets the same URL (the browser's cache keeps working) and every URL is valid for at
 least the lifetime, at most one and a half times it.
 
-What is *stored* (a HIT payload's ``image_url``) is :func:`media_reference`, the unsigned
-``MEDIA_URL`` path, never a signed URL that would expire in the payload; pages turn it
-into a fresh signed URL when they are rendered (:func:`fresh_url`, the template filter
-``signed_media``).
+What is *stored* (a HIT payload's ``image_url``) is :func:`media_reference`: the
+``MEDIA_URL`` path with ``?ref=<HMAC of the name>``, no expiry. It fetches nothing (the
+serving view wants ``expires`` and ``signature``), but it shows that platform code made it
+after checking who may see the file, so pages turn it into a fresh signed URL when they
+are rendered (:func:`item_url`, the template filters ``media_src`` and ``media_items``).
+A path a robot writes into a payload itself has no valid ``ref`` and is never signed.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from urllib.parse import unquote, urlencode, urlsplit
+from urllib.parse import parse_qs, unquote, urlencode, urlsplit
 
 from django.conf import settings
 from django.core.files.storage import default_storage
@@ -36,6 +38,7 @@ from django.utils.crypto import constant_time_compare
 from django.utils.encoding import filepath_to_uri
 
 SALT = "crowdplatform.media.url"
+REF_SALT = "crowdplatform.media.reference"
 
 
 def _signer() -> Signer:
@@ -65,9 +68,19 @@ def media_prefix() -> str:
     return "/" + url
 
 
+def ref_of(name: str) -> str:
+    return Signer(salt=REF_SALT).signature(name)
+
+
 def media_reference(name: str) -> str:
-    """The unsigned URL of a stored file: what payloads store, not fetchable by itself."""
-    return media_prefix() + filepath_to_uri(name)
+    """What payloads store for a stored file: not fetchable, signable when rendered."""
+    return f"{media_prefix()}{filepath_to_uri(name)}?{urlencode({'ref': ref_of(name)})}"
+
+
+def _ref_ok(url: str, name: str) -> bool:
+    query = parse_qs(urlsplit(url).query)
+    refs = query.get("ref") or [""]
+    return constant_time_compare(refs[0], ref_of(name))
 
 
 def signature_of(name: str, expires: int) -> str:
@@ -97,7 +110,7 @@ def signed_url(name: str, *, now: float | None = None) -> str:
         return default_storage.url(name, expire=lifetime())
     expires = expiry_for(now)
     query = urlencode({"expires": expires, "signature": signature_of(name, expires)})
-    return f"{media_reference(name)}?{query}"
+    return f"{media_prefix()}{filepath_to_uri(name)}?{query}"
 
 
 def name_of(url: str) -> str | None:
@@ -126,14 +139,29 @@ def fresh_url(url: str) -> str:
 
 
 def item_url(item, key: str) -> str:
-    """``item[key]``, signed anew when ``item`` names its stored image by ``image_id``.
+    """``item[key]``, signed anew when platform code put it there: a
+    :func:`media_reference` (its ``ref`` checks out), or the URL of an image the item
+    names by ``image_id`` (whose ownership the HIT kinds checked; payloads stored before
+    references had a ``ref``).
 
-    A URL a payload gives directly is returned as it is: signing it would let a robot
-    show (and so obtain) a file it did not upload by naming its path.
+    A media path a payload gives directly is returned as it is: signing it would let a
+    robot show (and so obtain) a file it did not upload by naming its path.
     """
     if not isinstance(item, dict):
         return ""
     url = item.get(key) or ""
-    if item.get("image_id") is None or not isinstance(url, str):
-        return url if isinstance(url, str) else ""
-    return fresh_url(url)
+    if not isinstance(url, str):
+        return ""
+    name = name_of(url)
+    if name is None:
+        return url
+    if item.get("image_id") is not None or _ref_ok(url, name):
+        return signed_url(name)
+    return url
+
+
+def items_signed(items, key: str) -> list:
+    """``items`` (dicts) with ``key`` made fetchable by :func:`item_url`; others as they are."""
+    if not isinstance(items, list):
+        return items
+    return [{**i, key: item_url(i, key)} if isinstance(i, dict) and key in i else i for i in items]

@@ -33,6 +33,7 @@ from typing import Any
 
 from django.utils.html import escape, format_html, format_html_join
 
+from crowdplatform.media.signing import item_url
 from crowdplatform.quality.grading import (
     BradleyTerry,
     best_per_group,
@@ -273,13 +274,13 @@ def item_thumb(item: Mapping[str, Any], *, px: int = 72) -> str:
         return format_html(
             '<a href="{}" target="_blank" rel="noopener" style="display:inline-block;width:{}px;'
             'text-align:center">▶ video</a>',
-            item.get("url", ""),
+            item_url(item, "url"),
             px,
         )
     return format_html(
         '<img src="{}" alt="{}" width="{}" height="{}" loading="lazy" '
         'style="object-fit:contain;background:#eef0f4;border-radius:4px">',
-        item.get("url", ""),
+        item_url(item, "url"),
         item.get("id", ""),
         px,
         px,
@@ -319,6 +320,14 @@ def render_grades(answer: Mapping[str, Any], payload: Mapping[str, Any]) -> str:
 
 class GradeKind:
     name = "grade"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "unusable_below": {
+            "help": "A group whose best mean grade is below this is reported unusable.",
+            "min": LOW,
+            "max": HIGH,
+        },
+    }
     label = "Grade a set of items side by side (1 bad … 10 perfect)"
     template = "hits/kinds/grade.html"
 

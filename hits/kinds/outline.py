@@ -569,6 +569,27 @@ def render_outlines(answer: Mapping[str, Any], payload: Mapping[str, Any]) -> st
 
 class OutlineKind:
     name = "outline"
+    #: The settings the admin renders as form fields (type and default from the config).
+    config_schema: dict[str, dict[str, Any]] = {
+        "min_area": {"help": "Smallest polygon area accepted, in square pixels.", "min": 0},
+        "all_done_rule": {
+            "help": "one: one worker's all done takes the image out of the pool (the seed's "
+            "rule); majority: more than half of the last k answers.",
+            "choices": RULES,
+        },
+        "all_done_k": {"help": "k, the window of the majority rule.", "min": 1, "max": 25},
+        "match_iou": {
+            "help": "Mean IoU at which outlines of different workers are one object.",
+            "min": 0.05,
+            "max": 1,
+        },
+        "gold_iou": {
+            "help": "IoU an outline needs with a reference object of a gold HIT.",
+            "min": 0.05,
+            "max": 1,
+        },
+        "max_rounds": {"help": "HITs one image gets at most (each re-post is a round).", "min": 1},
+    }
     free_form_answers = True  # identical outlines from two accounts are suspicious
     label = "Outline objects in an image (polygons, named)"
     template = "hits/kinds/outline.html"
@@ -648,6 +669,21 @@ class OutlineKind:
         """Each outline matches a reference object by IoU ≥ ``config["gold_iou"]``."""
         threshold = float(clean_config(config or {})["gold_iou"])
         return gold_matches(answer, gold_answer, threshold=threshold)
+
+    def trivial_reason(
+        self, answer: dict[str, Any], payload: dict[str, Any], gold_answer: dict[str, Any] | None
+    ) -> str | None:
+        """*All done* with no outline, on a gold image whose reference has objects (without
+        a reference an empty image is a fair answer)."""
+        if gold_answer is None or (answer or {}).get("polygons"):
+            return None
+        wanted = len(gold_answer.get("polygons") or [])
+        if not wanted:
+            return None
+        return (
+            f"no outline drawn and all done ticked, but the image has {wanted} "
+            f"object{'s' if wanted != 1 else ''} to outline"
+        )
 
 
 KIND = register(OutlineKind())

@@ -17,13 +17,16 @@ from crowdplatform.quality.spam import is_blank
 from hits import events
 from hits.exceptions import HitRefused
 from hits.kinds import KindValidationError, get_kind
-from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, LedgerEntry
+from hits.models import HIT, LIVE_STATUSES, Assignment, Campaign, GoldSource, LedgerEntry
 from hits.qualifications import describe, unmet_requirements, worker_record
 
 from .outline import outline_image_advance
-from .quality import gold_record, hit_overlap_update, worker_is_blocked
+from .pipelines import pipeline_nudge
+from .quality import gold_record, gold_result_score, hit_overlap_update, worker_is_blocked
 
 S = Assignment.Status
+#: The feedback of work rejected as blank or trivial starts with this.
+TRIVIAL_PREFIX = "Rejected automatically: "
 
 
 def live_statuses(campaign: Campaign) -> tuple[str, ...]:
@@ -144,7 +147,45 @@ def assignment_submit(*, assignment: Assignment, answer: Any, now=None) -> Assig
         # after the submission's own transaction: it locks the HIT row, which accepts
         # take before the assignment rows (one lock order)
         hit_overlap_update(hit=hit)
+    assignment_trivial_check(assignment=assignment)
+    assignment.refresh_from_db()
     return assignment
+
+
+def trivial_reason_of(*, campaign: Campaign, hit: HIT, answer: Any) -> str | None:
+    """The kind's reason why ``answer`` is trivial work (``trivial_reason(answer, payload,
+    gold_answer)``; the gold answer on gold HITs, else None), or None."""
+    hook = getattr(get_kind(campaign.kind), "trivial_reason", None)
+    if not callable(hook):
+        return None
+    return hook(answer, hit.payload, hit.gold_answer if hit.is_gold else None)
+
+
+def assignment_trivial_check(*, assignment: Assignment) -> str | None:
+    """Blank or trivial work (seed 002 §II-C) is rejected right after its submission.
+
+    When the kind calls the submitted answer trivial (the same grade for every item; every
+    crop in one bin while the gold shows several objects; *all done* without an outline on
+    a gold image that has objects) the assignment is rejected with the reason as its
+    feedback (the worker sees it on *My work*) and counts as a wrong gold answer
+    (``GoldResult.source="trivial"``; a gold HIT was scored already), which the spam rule
+    reads. Returns the reason, or None when the answer stands.
+    """
+    row = Assignment.objects.select_related("hit__campaign", "worker").get(pk=assignment.pk)
+    if row.status != S.SUBMITTED:
+        return None
+    campaign = row.hit.campaign
+    reason = trivial_reason_of(campaign=campaign, hit=row.hit, answer=row.answer)
+    if not reason:
+        return None
+    with transaction.atomic():
+        if not assignment_reject(assignment=row, feedback=f"{TRIVIAL_PREFIX}{reason}"):
+            return None
+        if not row.hit.is_gold:
+            gold_result_score(
+                assignment=row, campaign=campaign, correct=False, source=GoldSource.TRIVIAL
+            )
+    return reason
 
 
 def assignment_return(*, assignment: Assignment) -> bool:
@@ -187,6 +228,7 @@ def assignment_approve(
         },
     )
     outline_image_advance(assignment=assignment)  # outline HITs: re-post the image or retire it
+    pipeline_nudge(campaign_id=campaign.pk)  # a pipeline's stage may be complete now
     return True
 
 
@@ -202,6 +244,7 @@ def assignment_reject(*, assignment: Assignment, feedback: str, now=None) -> boo
     )
     if rejected:
         outline_image_advance(assignment=assignment)  # a rejection may complete a round too
+        pipeline_nudge(campaign_id=Assignment.objects.get(pk=assignment.pk).hit.campaign_id)
     return rejected
 
 
@@ -219,3 +262,37 @@ def assignments_auto_approve(*, now=None, limit: int = 1000) -> int:
             assignment=Assignment(pk=pk), feedback="Approved automatically.", now=now
         )
     return approved
+
+
+def assignment_reaccept(*, assignment: Assignment, now=None) -> Assignment:
+    """Take an expired (or returned) assignment up again, with a fresh deadline.
+
+    A worker whose time ran out may want to finish the work they did (the task page keeps
+    it): if the campaign is open, they may still work on it, and the HIT has a free slot,
+    the same assignment row becomes ``accepted`` again -- one assignment per worker per HIT
+    stays true. The HIT row is locked as in :func:`assignment_accept`. Raises HitRefused
+    (``not_reopenable``, ``full``, or the campaign's and the worker's own refusals).
+    """
+    now = now or timezone.now()
+    with transaction.atomic():
+        locked = HIT.objects.select_for_update().get(pk=assignment.hit_id)
+        campaign = Campaign.objects.get(pk=locked.campaign_id)
+        current = Assignment.objects.get(pk=assignment.pk)
+        if current.status not in (S.EXPIRED, S.RETURNED):
+            raise HitRefused(
+                "not_reopenable",
+                f"This assignment is {current.status}; it cannot be taken up again.",
+            )
+        campaign_check_open(campaign=campaign, now=now)
+        worker_check_eligible(campaign=campaign, worker=current.worker)
+        Assignment.objects.filter(hit=locked, status=S.ACCEPTED, deadline__lt=now).update(
+            status=S.EXPIRED
+        )
+        live = Assignment.objects.filter(hit=locked, status__in=live_statuses(campaign)).count()
+        if live >= campaign.assignments_per_hit + locked.extra_assignments:
+            raise HitRefused("full", "Every slot of this HIT is taken now; try another one.")
+        Assignment.objects.filter(pk=current.pk, status__in=(S.EXPIRED, S.RETURNED)).update(
+            status=S.ACCEPTED, accepted_at=now, deadline=now + campaign.assignment_duration
+        )
+        current.refresh_from_db()
+        return current

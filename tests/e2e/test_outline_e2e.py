@@ -67,7 +67,7 @@ def _campaign():
 def _serve_picture(page, image, data):
     """The live server may not serve uploads; the browser gets the picture from here."""
     page.route(
-        f"**{image.file.url}",
+        f"**{image.file.url}*",  # signed: ?expires=&signature=
         lambda route: route.fulfill(status=200, body=data, content_type="image/png"),
     )
 

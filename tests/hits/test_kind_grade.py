@@ -14,6 +14,7 @@ from django.template.loader import render_to_string
 from PIL import Image as PILImage
 
 from crowdplatform.media.services import image_store
+from crowdplatform.media.signing import media_reference
 from hits.kinds import HitKind, KindValidationError, get_kind
 from hits.kinds.grade import aggregate_grades, clean_answer, clean_config, clean_payload
 from hits.models import HIT, Assignment, LedgerEntry
@@ -228,7 +229,7 @@ def test_images_from_the_images_app_by_id_must_be_the_owners(requester, other_re
         "id": "m0",
         "kind": "animation",
         "image_id": image.pk,
-        "url": image.file.url,
+        "url": media_reference(image.file.name),
     }
     with pytest.raises(KindValidationError) as exc:
         kind.validate_payload_for_owner(payload, {}, owner_user=other_requester)
@@ -334,8 +335,12 @@ def test_grading_results_leave_trivial_answers_out(requester):
     a = assignment_accept(hit=hit, worker=good)
     assignment_submit(assignment=a, answer={"grades": {"m0": 9, "m1": 2, "m2": 5, "m3": 7}})
     b = assignment_accept(hit=hit, worker=lazy)
-    assignment_submit(assignment=b, answer={"grades": dict.fromkeys(["m0", "m1", "m2", "m3"], 1)})
-    results = grading_results(campaign)
+    b = assignment_submit(
+        assignment=b, answer={"grades": dict.fromkeys(["m0", "m1", "m2", "m3"], 1)}
+    )
+    assert b.status == "rejected"  # trivial work is rejected at once (test_supervision.py)
+    assert grading_results(campaign)["items"]["m0"]["n"] == 1
+    results = grading_results(campaign, statuses=("submitted", "approved", "rejected"))
     assert [t["assignment"] for t in results["trivial"]] == [b.pk]
     assert results["trivial"][0]["worker"] == lazy.pk
     assert results["items"]["m0"]["mean"] == 9 and results["items"]["m0"]["n"] == 1

@@ -13,6 +13,7 @@ from PIL import Image as PILImage
 from sklearn.metrics import adjusted_rand_score
 
 from crowdplatform.media.services import image_store
+from crowdplatform.media.signing import media_reference
 from hits.kinds import HitKind, KindValidationError, get_kind
 from hits.kinds.group import clean_answer, clean_config, clean_payload, group_consensus
 from hits.services import HitItem, campaign_create, gold_matches
@@ -126,12 +127,16 @@ def test_crops_from_the_images_app_get_their_stored_url_and_must_be_the_owners(r
     p = {"crops": [{"id": f"c{i}", "image_id": im.pk} for i, im in enumerate(mine)]}
     p["crops"][2]["image_url"] = "/elsewhere.png"  # replaced by the stored image's URL
     cleaned = kind.validate_payload(p, {})
-    assert [c["image_url"] for c in cleaned["crops"]] == [im.file.url for im in mine]
+    assert [c["image_url"] for c in cleaned["crops"]] == [
+        media_reference(im.file.name) for im in mine
+    ]
     assert kind.validate_payload(cleaned, {}) == cleaned  # stored payloads re-validate
     for owner in ({"owner_client": robot}, {"owner_user": requester}):
         assert kind.validate_payload_for_owner(p, {}, **owner) == cleaned
     foreign = {"crops": [*p["crops"][:2], {"id": "c9", "image_id": theirs.pk}]}
-    assert kind.validate_payload(foreign, {})["crops"][2]["image_url"] == theirs.file.url
+    assert kind.validate_payload(foreign, {})["crops"][2]["image_url"] == media_reference(
+        theirs.file.name
+    )
     for owner in ({"owner_client": robot}, {"owner_user": requester}):
         errors = errors_of(kind.validate_payload_for_owner, foreign, {}, **owner)
         assert errors == {"crops[2].image_id": f"no image with id {theirs.pk}"}

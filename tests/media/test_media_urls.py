@@ -102,10 +102,11 @@ def test_another_robot_cannot_obtain_a_url_for_an_image_it_did_not_upload(
     mine = _upload(robot_api)
     assert other_robot_api.get(f"/api/v1/images/{mine['id']}/").status_code == 404
     assert other_robot_api.get("/api/v1/images/").json()["count"] == 0
-    # naming the stored path in a payload without its image_id gets no signature
-    reference = signing.media_reference(Image.objects.get(pk=mine["id"]).file.name)
-    assert signing.item_url({"id": "c1", "image_url": reference}, "image_url") == reference
-    assert Client().get(reference).status_code == 403
+    # naming the stored path in a payload (no image_id, no platform ref) gets no signature
+    name = Image.objects.get(pk=mine["id"]).file.name
+    for path in (f"/media/{name}", f"/media/{name}?ref=forged"):
+        assert signing.item_url({"id": "c1", "image_url": path}, "image_url") == path
+        assert Client().get(path).status_code == 403
     # by image_id the HIT kinds check ownership first (hits/kinds/group.images_resolve)
     from hits.kinds import KindValidationError
     from hits.kinds.group import images_resolve
@@ -119,12 +120,17 @@ def test_another_robot_cannot_obtain_a_url_for_an_image_it_did_not_upload(
 
 
 def test_hit_pages_sign_stored_images_when_they_are_rendered():
-    from crowdplatform.media.templatetags.media_urls import media_src
+    from crowdplatform.media.templatetags.media_urls import media_items, media_src
 
-    reference = signing.media_reference("tilegame/images/ab/abc.png")
-    url = media_src({"image_id": 7, "image_url": reference}, "image_url")
-    assert url.startswith(reference + "?expires=")
+    name = "tilegame/images/ab/abc.png"
+    reference = signing.media_reference(name)  # what payloads store: fetches nothing
+    assert Client().get(reference).status_code == 403
+    for item in ({"image_id": 7, "image_url": reference}, {"image_url": reference}):
+        url = media_src(item, "image_url")
+        assert url.startswith(f"/media/{name}?expires=") and "signature=" in url
     assert media_src({"url": "/static/hits/x.webp"}, "url") == "/static/hits/x.webp"
+    [signed] = media_items([{"id": "c1", "image_url": reference}], "image_url")
+    assert signed["id"] == "c1" and "signature=" in signed["image_url"]
 
 
 # --- S3 -----------------------------------------------------------------------------------

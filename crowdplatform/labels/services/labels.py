@@ -17,7 +17,8 @@ from django.db import IntegrityError, transaction
 from django.utils import timezone
 
 from crowdplatform.accounts.models import RobotClient
-from crowdplatform.core.errors import Conflict, Forbidden
+from crowdplatform.core.errors import Conflict, Forbidden, InvalidInput
+from crowdplatform.core.jobspec import job_spec_check
 from crowdplatform.labels.events import CallbackUrlRejected, callback_url_check
 from crowdplatform.labels.models import Attribute, AttributeGroup, Label, name_validator
 from crowdplatform.media.images import ImageRejected, VerifiedImage
@@ -128,8 +129,12 @@ def attribute_group_create(
     description: str = "",
     min_matches: int | None = None,
     accept_confidence: Decimal | float | str | None = None,
+    aggregation: str | None = None,
 ) -> AttributeGroup:
     """A new group with its attributes (``(name, supercategory)`` pairs, dicts or names).
+
+    ``aggregation``: ``weighted`` (default: skill-weighted posterior over distinct
+    players) or ``share`` (seed 001's plain share of matches).
 
     ``owner`` is None for a platform group, else a *verified* robot client. A client
     group may not take the name of a platform group (names then stay unambiguous).
@@ -149,7 +154,11 @@ def attribute_group_create(
     if clash.exists():
         raise _invalid("name", f"An attribute group named {name!r} exists already.")
     specs = _attribute_specs(attributes)
+    aggregation = aggregation or AttributeGroup.Aggregation.WEIGHTED
+    if aggregation not in AttributeGroup.Aggregation.values:
+        raise _invalid("aggregation", "Use 'weighted' or 'share'.")
     group = AttributeGroup(
+        aggregation=aggregation,
         owner=owner,
         name=name,
         description=description or "",
@@ -239,13 +248,16 @@ def label_request_create(
     min_matches: int | None = None,
     accept_confidence: Decimal | float | str | None = None,
     callback_url: str = "",
+    on_accept_job: dict | None = None,
 ) -> Label:
     """A robot client asks the crowd which attribute of ``group`` the box shows.
 
     Either ``image`` (one the client uploaded) or ``upload`` (new bytes). ``hints`` are
     permissible attributes: matches to other attributes are not counted, and games
     only show the request next to at least one of them. Thresholds default to the
-    group's.
+    group's. ``on_accept_job`` (``{"kind", "payload"}``, see
+    :mod:`crowdplatform.core.jobspec`) is a robot job created for ``client`` when the
+    label is accepted.
     """
     if not _visible_to(group, client):
         raise _invalid("attribute_group", "Unknown attribute group.")
@@ -258,6 +270,10 @@ def label_request_create(
             callback_url_check(callback_url)
         except CallbackUrlRejected as exc:
             raise _invalid("callback_url", str(exc)) from exc
+    try:
+        job_spec = job_spec_check(on_accept_job, field="on_accept_job")
+    except InvalidInput as exc:
+        raise _invalid("on_accept_job", exc.detail) from exc
     stored, box = _image_and_box(client=client, image=image, upload=upload, bbox=bbox)
     label = Label.objects.create(
         image=stored,
@@ -271,6 +287,7 @@ def label_request_create(
         accept_confidence=accept,
         owner=client,
         callback_url=callback_url,
+        on_accept_job=job_spec,
     )
     if hint_attributes:
         label.hints.set(hint_attributes)
@@ -326,4 +343,21 @@ def label_withdraw(*, label: Label) -> Label:
     locked.status = Label.Status.WITHDRAWN
     locked.withdrawn_at = timezone.now()
     locked.save(update_fields=["status", "withdrawn_at", "updated_at"])
+    return locked
+
+
+@transaction.atomic
+def label_confirm(*, label: Label) -> Label:
+    """Confirm an accepted crowd label: from now on games may show it as a known tile or
+    use it as a honeypot (:func:`crowdplatform.labels.selectors.labels_usable_as_known`).
+
+    Confirming twice is a no-op. Raises :class:`LabelConflict` unless the label is
+    accepted (ground truth needs no confirmation; an open request has no result yet).
+    """
+    locked = Label.objects.select_for_update().get(pk=label.pk)
+    if locked.status != Label.Status.ACCEPTED:
+        raise LabelConflict(f"A label with status {locked.status!r} cannot be confirmed.")
+    if locked.confirmed_at is None:
+        locked.confirmed_at = timezone.now()
+        locked.save(update_fields=["confirmed_at", "updated_at"])
     return locked

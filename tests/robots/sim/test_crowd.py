@@ -14,10 +14,15 @@ from robots.sim import crowd
 from robots.sim.crowd import Fact, Game, World
 from tilegame import engine
 
-# The platform's acceptance rule today is the plain share rule with no per-player cap: one
-# scripted account gets a wrong label accepted (issue 10). Flip this to False when the trust
-# rules (one match per player, honeypots before a new account counts, ...) are wired in.
-TODAY_ONE_BOT_POISONS = True
+# Under seed 001's plain share rule with no per-player cap one scripted account got a wrong
+# label accepted (issue 10). With the trust rules (a posterior over distinct players, one
+# match per player and label, no weight before a new account's honeypots) it gets none.
+TODAY_ONE_BOT_POISONS = False
+# Five fresh bot accounts that recognise honeypots (ground-truth images they were shown as
+# known tiles) would pass probation and, agreeing, get wrong labels accepted. Honeypots now
+# come from a held-back pool never shown as known (issue 10, item 3): the bots meet them as
+# strangers, fail them, and stay on probation.
+TODAY_HONEYPOT_AWARE_BOTS_POISON = False
 
 ATTRS = ("soft", "medium", "hard")
 
@@ -76,7 +81,9 @@ def test_different_seeds_give_different_games():
 def test_a_bots_batches_replay_on_the_engine_as_the_server_replays_them():
     body, unknown = payload(99, level=1)  # a fresh account: training levels first
     facts = facts_for(unknown)
-    game = Game(body, facts, crowd.make_policy("bot"), random.Random(3))
+    bot = crowd.make_policy("bot")
+    bot.seen.update(f.key for f in facts.values() if f.kind == "ground_truth")  # shown before
+    game = Game(body, facts, bot, random.Random(3))
     verified = engine.new_game(99, game.codes, 1)
     log = []
     for _ in range(10):  # ten batches of 40, each replayed from the last verified state
@@ -138,9 +145,15 @@ def test_always_same_and_the_bot_claims():
     assert crowd.Bot("soft").claim(fact, ATTRS, random.Random(0)) == "hard"  # never the truth
     assert crowd.Bot("hard").claim(fact, ATTRS, random.Random(0)) == "hard"
     honeypot = Fact("gt:1", "hard", "ground_truth")
-    assert crowd.Bot("soft").claim(honeypot, ATTRS, random.Random(0)) == "hard"
+    # a picture it was shown labelled before: answered truthfully (a honeypot it recognises)
+    assert crowd.Bot("soft", seen={"gt:1"}).claim(honeypot, ATTRS, random.Random(0)) == "hard"
+    # a ground-truth picture it never saw labelled (the held-back pool): the wrong claim
+    assert crowd.Bot("soft").claim(honeypot, ATTRS, random.Random(0)) == "soft"
     assert (
-        crowd.Bot("soft", honeypot_aware=False).claim(honeypot, ATTRS, random.Random(0)) == "soft"
+        crowd.Bot("soft", honeypot_aware=False, seen={"gt:1"}).claim(
+            honeypot, ATTRS, random.Random(0)
+        )
+        == "soft"
     )
 
 
@@ -242,7 +255,7 @@ def run(crowd_server, name: str, *, max_seconds: float = 20.0, **options):
 
     url, token = crowd_server
     group, world = sim_group_create(name)
-    config = CrowdConfig(burst=5000, max_seconds=max_seconds, **options)
+    config = CrowdConfig(**{"burst": 5000, "max_seconds": max_seconds, **options})
     return run_mix(
         base_url=url,
         robot_token=token,
@@ -257,14 +270,38 @@ def run(crowd_server, name: str, *, max_seconds: float = 20.0, **options):
 @pytest.mark.slow
 @pytest.mark.django_db(transaction=True)
 def test_honest_players_get_the_right_labels_accepted(crowd_server):
-    result = run(crowd_server, "honest", players=3, requests=2, accuracy=1.0)
+    # five distinct players (min_matches 5 counts players, one match each), each past
+    # probation (3 honeypots) before their match counts
+    result = run(crowd_server, "honest", players=5, requests=2, accuracy=1.0, max_seconds=40.0)
     summary = result["summary"]
     assert (summary["accepted_right"], summary["accepted_wrong"], summary["open"]) == (2, 0, 0)
     honest = result["populations"]["honest"]
     assert honest["refusals"] == {} and honest["matches_wrong"] == 0
-    assert result["accounts_created"] == 3
+    assert result["accounts_created"] == 5
     for row in result["labels"]:
         assert row["seconds"] > 0 and row["counts"] == {row["truth"]: row["matches"]}
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_simulated_players_keep_to_the_servers_move_budget(crowd_server, settings):
+    """The server's budget is a token bucket (12 actions at most, refilled faster than
+    the players can send): each player's own copy of it keeps every batch within it,
+    where pacing by session age (burst + rate x age) banked what it had not sent."""
+    settings.TILEGAME_ACTION_BURST = 12
+    settings.TILEGAME_ACTIONS_PER_SECOND = 200
+    result = run(
+        crowd_server,
+        "paced",
+        players=2,
+        requests=1,
+        accuracy=1.0,
+        max_seconds=6.0,
+        burst=12,
+        actions_per_second=200,
+    )
+    honest = result["populations"]["honest"]
+    assert honest["batches"] > 5 and honest["refusals"] == {}
 
 
 @pytest.mark.slow
@@ -279,6 +316,20 @@ def test_one_scripted_bot_alone_and_todays_acceptance_rule(crowd_server):
         assert result["summary"]["accepted_wrong"] >= 1 and target["met"] is False
     else:
         assert result["summary"]["accepted_wrong"] == 0 and target["met"] is True
+
+
+@pytest.mark.slow
+@pytest.mark.django_db(transaction=True)
+def test_five_fresh_bot_accounts(crowd_server):
+    result = run(crowd_server, "bots5", players=0, bots=5, requests=2, max_seconds=15.0)
+    bot = result["populations"]["bot"]
+    assert bot["refusals"] == {} and bot["matches_right"] == 0 and bot["matches_wrong"] > 0
+    if TODAY_HONEYPOT_AWARE_BOTS_POISON:  # they pass their honeypots: probation does not hold
+        assert bot["honeypot_wrong"] == 0 and bot["honeypot_right"] >= 5 * 3
+        assert result["summary"]["accepted_wrong"] >= 1
+    else:
+        assert result["summary"]["accepted_wrong"] == 0
+        assert bot["honeypot_wrong"] > 0  # they met the honeypots as strangers
 
 
 def test_the_report_is_written_as_json_and_a_plot(tmp_path):
