@@ -37,6 +37,7 @@ PAGE_RULES: dict[str, str] = {
     "hits:return": LOGIN,
     "hits:preview": LOGIN,
     "hits:accept": LOGIN,
+    "hits:reaccept": LOGIN,
     # supervisors only: 403 for other workers (tests/hits/test_supervision.py)
     "hits:supervise": LOGIN,
     "hits:supervise-item": LOGIN,
