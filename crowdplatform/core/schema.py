@@ -32,7 +32,8 @@ Request bodies say what the serializers enforce:
   objects and lists of lists cannot be sent), so a client that follows the schema sends
   JSON;
 * a list that may not be empty (``ListField(allow_empty=False)``, ``min_length``) has
-  ``minItems``.
+  ``minItems``; a JSON field that may not be null is any JSON value but null;
+  ``page``/``page_size`` are whole numbers from 1, also where a view declares them.
 """
 
 from __future__ import annotations
@@ -83,6 +84,17 @@ DESCRIPTIONS = {
     "503": "Briefly unavailable (database, cache or broker): wait for Retry-After seconds.",
 }
 WRITES = {"POST", "PUT", "PATCH", "DELETE"}
+PAGING = ("page", "page_size")
+#: Any JSON value but null (what a JSONField without allow_null takes).
+JSON_VALUE = {
+    "anyOf": [
+        {"type": "object", "additionalProperties": True},
+        {"type": "array", "items": {}},
+        {"type": "string"},
+        {"type": "number"},
+        {"type": "boolean"},
+    ]
+}
 
 
 def _decimal_text(field: serializers.DecimalField) -> dict[str, Any]:
@@ -116,6 +128,11 @@ class AutoSchema(SpectacularAutoSchema):
         if operation is None:
             return None
         responses = operation.setdefault("responses", {})
+        for parameter in operation.get("parameters") or []:  # also a view's own paging
+            schema = parameter.get("schema") or {}
+            if parameter.get("in") == "query" and parameter.get("name") in PAGING:
+                if schema.get("type") == "integer":
+                    schema.setdefault("minimum", 1)
         for code in self.error_codes(operation):
             responses.setdefault(code, self._error_response(code))
         for code in ("429", "503"):  # also when a view declares its own body for them
@@ -130,6 +147,13 @@ class AutoSchema(SpectacularAutoSchema):
 
     def _map_serializer_field(self, field, direction, bypass_extensions=False):
         schema = super()._map_serializer_field(field, direction, bypass_extensions)
+        if (
+            isinstance(field, serializers.JSONField)
+            and not field.allow_null
+            and direction == "request"
+            and not {"type", "anyOf", "oneOf", "$ref"} & set(schema)
+        ):
+            schema = {**schema, **JSON_VALUE}
         if isinstance(field, serializers.DecimalField) and schema.get("type") == "string":
             schema.update(_decimal_text(field))
         if (

@@ -51,6 +51,8 @@ REFUSED_FOR_CONTENT = {
     "POST /api/v1/imitation/infer/": "the same",
     "POST /api/v1/imitation/train/": "the demonstrations must come from recorded sessions",
     "POST /api/v1/robot-jobs/claim/": "kinds must name job kinds that exist",
+    "POST /api/v1/campaigns/grading/": "each item is checked by the grade kind",
+    "POST /api/v1/pipelines/": "image_ids must be images of the caller; stage configs by kind",
 }
 
 
