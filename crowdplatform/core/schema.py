@@ -130,9 +130,9 @@ class AutoSchema(SpectacularAutoSchema):
         responses = operation.setdefault("responses", {})
         for parameter in operation.get("parameters") or []:  # also a view's own paging
             schema = parameter.get("schema") or {}
-            if parameter.get("in") == "query" and parameter.get("name") in PAGING:
-                if schema.get("type") == "integer":
-                    schema.setdefault("minimum", 1)
+            paging = parameter.get("in") == "query" and parameter.get("name") in PAGING
+            if paging and schema.get("type") == "integer":
+                schema.setdefault("minimum", 1)
         for code in self.error_codes(operation):
             responses.setdefault(code, self._error_response(code))
         for code in ("429", "503"):  # also when a view declares its own body for them
