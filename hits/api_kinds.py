@@ -24,7 +24,7 @@ from decimal import Decimal
 from typing import Any
 
 from django.shortcuts import get_object_or_404
-from drf_spectacular.utils import OpenApiParameter, OpenApiResponse, extend_schema
+from drf_spectacular.utils import OpenApiResponse, extend_schema
 from rest_framework import serializers, status
 from rest_framework.request import Request
 from rest_framework.response import Response
@@ -287,11 +287,11 @@ class CampaignConsensus(APIView):
 
 class PipelineList(APIView):
     permission_classes = [IsRobotClient]
+    pagination_class = Pagination  # the schema then shows the paged envelope and parameters
 
     @extend_schema(
         tags=["pipelines"],
         summary="The client's pipelines, newest first (paginated)",
-        parameters=[OpenApiParameter("page", int), OpenApiParameter("page_size", int)],
         responses=PipelineSerializer(many=True),
     )
     def get(self, request: Request) -> Response:
