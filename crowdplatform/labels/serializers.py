@@ -29,6 +29,7 @@ from crowdplatform.labels.models import Attribute, AttributeGroup, Label
 from crowdplatform.labels.services.labels import MAX_MIN_MATCHES, bbox_check
 from crowdplatform.media.images import ImageRejected, image_verify
 from crowdplatform.media.models import Image
+from crowdplatform.media.signing import signed_url
 
 # ASCII digits only: "²".isdigit() is true and "--5" passes lstrip("-"), int() takes neither.
 INTEGER_TEXT = re.compile(r"-?[0-9]+")
@@ -38,7 +39,16 @@ def _client(serializer: serializers.Serializer):
     return serializer.context["client"]
 
 
-@extend_schema_field({"type": "array", "items": {"type": "integer"}, "minItems": 4, "maxItems": 4})
+@extend_schema_field(
+    {
+        "type": "array",
+        "items": {"type": "integer", "minimum": 0},
+        "minItems": 4,
+        "maxItems": 4,
+        "description": "[x, y, w, h] in pixels of the upright image: x, y >= 0; w, h >= 1; "
+        "the box inside the image.",
+    }
+)
 class BBoxField(serializers.Field):
     """``[x, y, w, h]``: four integers, ``x, y >= 0``, ``w, h > 0``."""
 
@@ -159,7 +169,7 @@ class ImageSerializer(serializers.ModelSerializer):
 
     def get_url(self, obj: Image) -> str:
         request = self.context.get("request")
-        url = obj.file.url
+        url = signed_url(obj.file.name)  # expires: fetch the image again for a fresh one
         return request.build_absolute_uri(url) if request is not None else url
 
 

@@ -33,6 +33,7 @@ from typing import Any
 
 from django.utils.html import escape, format_html, format_html_join
 
+from crowdplatform.media.signing import item_url
 from crowdplatform.quality.grading import (
     BradleyTerry,
     best_per_group,
@@ -273,13 +274,13 @@ def item_thumb(item: Mapping[str, Any], *, px: int = 72) -> str:
         return format_html(
             '<a href="{}" target="_blank" rel="noopener" style="display:inline-block;width:{}px;'
             'text-align:center">▶ video</a>',
-            item.get("url", ""),
+            item_url(item, "url"),
             px,
         )
     return format_html(
         '<img src="{}" alt="{}" width="{}" height="{}" loading="lazy" '
         'style="object-fit:contain;background:#eef0f4;border-radius:4px">',
-        item.get("url", ""),
+        item_url(item, "url"),
         item.get("id", ""),
         px,
         px,

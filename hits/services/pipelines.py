@@ -50,6 +50,7 @@ from crowdplatform.celery import app as celery_app
 from crowdplatform.core.errors import InvalidInput
 from crowdplatform.media.models import Image
 from crowdplatform.media.services import image_store
+from crowdplatform.media.signing import media_reference
 from crowdplatform.webhooks.services import delivery_create
 from hits.kinds import KindValidationError
 from hits.kinds.group import MAX_CROPS, group_consensus
@@ -271,7 +272,7 @@ def crops_cut(pipeline: Pipeline) -> list[dict[str, Any]]:
                 {
                     "id": f"mask:{image_id}:{n}",
                     "image_id": stored.pk,
-                    "image_url": stored.file.url,
+                    "image_url": media_reference(stored.file.name),  # signed when shown
                     "source_image": image_id,
                     "name": obj.name or UNNAMED,
                     "agreement": round(float(obj.agreement), 4),

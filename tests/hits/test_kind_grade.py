@@ -14,6 +14,7 @@ from django.template.loader import render_to_string
 from PIL import Image as PILImage
 
 from crowdplatform.media.services import image_store
+from crowdplatform.media.signing import media_reference
 from hits.kinds import HitKind, KindValidationError, get_kind
 from hits.kinds.grade import aggregate_grades, clean_answer, clean_config, clean_payload
 from hits.models import HIT, Assignment, LedgerEntry
@@ -228,7 +229,7 @@ def test_images_from_the_images_app_by_id_must_be_the_owners(requester, other_re
         "id": "m0",
         "kind": "animation",
         "image_id": image.pk,
-        "url": image.file.url,
+        "url": media_reference(image.file.name),
     }
     with pytest.raises(KindValidationError) as exc:
         kind.validate_payload_for_owner(payload, {}, owner_user=other_requester)

@@ -16,6 +16,7 @@ from django.utils import timezone
 from PIL import Image as PILImage
 
 from crowdplatform.media.services import image_store
+from crowdplatform.media.signing import media_reference
 from crowdplatform.quality import coco
 from crowdplatform.quality.geometry import iou, rasterize_polygon
 from hits.kinds import HitKind, KindValidationError, get_kind, kind_choices
@@ -190,7 +191,7 @@ def test_payload_takes_size_and_url_from_the_stored_image(image):
         "image_id": image.pk,
         "width": W,
         "height": H,
-        "image_url": image.file.url,
+        "image_url": media_reference(image.file.name),
         "outlines_so_far": [],
     }
     assert "width" in errors_of(kind.validate_payload, {"image_id": image.pk, "width": W + 1}, {})
@@ -531,7 +532,9 @@ def test_a_robot_creates_an_outline_campaign_and_reads_consensus_masks(robot_api
     created = robot_api.post("/api/v1/campaigns/", body, format="json")
     assert created.status_code == 201, created.json()
     hit = HIT.objects.get(campaign_id=created.json()["id"])
-    assert hit.payload["width"] == W and hit.payload["image_url"] == stored.file.url
+    assert hit.payload["width"] == W and hit.payload["image_url"] == media_reference(
+        stored.file.name
+    )
     row = _submitted(hit, UserFactory(), answer(("cup", SQUARE)))
     assignment_approve(assignment=row)
     results = robot_api.get(f"/api/v1/campaigns/{created.json()['id']}/results/").json()
