@@ -89,6 +89,20 @@ async function loadAtlas(url) {
   return img;
 }
 
+/**
+ * The state after the first `n` moves waiting for the server: the current one when all of
+ * them go, else replayed from the verified state (a batch the move budget cut short).
+ * @param {number} n
+ */
+function stateAfter(n) {
+  const pending = sender.pending;
+  const state =
+    n === pending.length
+      ? E.copyState(G.state)
+      : E.replay(G.session.seed, G.codes, pending.slice(0, n), G.session.start_level, sender.base)[0];
+  return { digest: E.digest(state), state };
+}
+
 /** Take the server's verified session as the truth. @param {any} payload */
 function adopt(payload) {
   G.session = payload;
