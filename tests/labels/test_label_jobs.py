@@ -80,10 +80,11 @@ def test_the_batch_path_of_the_game_dispatches_it_too(
     from crowdplatform.labels.services.matches import MatchClaim, matches_record
 
     client, _ = robot
-    label = label_request(client, group, min_matches=2, on_accept_job=SORT)
+    # one trusted player's match accepts it (two from one player would count once)
+    label = label_request(client, group, min_matches=1, on_accept_job=SORT)
     session = game_session(group)
     hard = group.attributes.get(name="hard")
-    claims = [MatchClaim(label.pk, hard.pk, f"a{i}") for i in range(2)]
+    claims = [MatchClaim(label.pk, hard.pk, "a0")]
     with django_capture_on_commit_callbacks(execute=True):
         outcome = matches_record(player=session.player, game_session=session, claims=claims)
     assert outcome.accepted == [label.pk]
