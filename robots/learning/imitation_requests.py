@@ -210,8 +210,9 @@ def _build_campaign_post(request: ImitationRequest) -> Campaign:
 
 # ------------------------------------------------------------------------- advancing
 def _enqueue_advance(request_id: int) -> None:
-    transaction.on_commit(
-        lambda: celery_app.signature("learning.imitation_advance").delay(request_id=request_id)
+    transaction.on_commit(  # a lost enqueue is made up by the beat task of the same name
+        lambda: celery_app.signature("learning.imitation_advance").delay(request_id=request_id),
+        robust=True,
     )
 
 
@@ -498,8 +499,9 @@ def imitation_request_choose(*, request: ImitationRequest, score: str) -> Imitat
 
 
 def _enqueue_build(job_id: int) -> None:
-    transaction.on_commit(
-        lambda: celery_app.signature("learning.imitation_build").delay(job_id=job_id)
+    transaction.on_commit(  # never a 500 after the commit: the job stays claimable
+        lambda: celery_app.signature("learning.imitation_build").delay(job_id=job_id),
+        robust=True,
     )
 
 

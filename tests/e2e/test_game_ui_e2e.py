@@ -159,7 +159,7 @@ def test_on_a_phone_board_boosters_inspect_and_messages_are_in_view_together(
     )
     assert _in_view(_box(page, "#status"), PHONE)
     assert page.is_enabled("[data-booster=shuffle]")
-    page.tap("[data-booster=shuffle]")
+    page.locator("[data-booster=shuffle]").click()
     page.wait_for_function("window.__game.state.used.shuffle === 1", polling=100)
     assert page.inner_text("#status").startswith("Shuffled"), page.inner_text("#status")
     assert _in_view(_box(page, "#board"), PHONE)

@@ -61,10 +61,16 @@ def broker(settings) -> Iterator[RedisServer]:
     saved = (app.conf.broker_url, app.conf.task_always_eager, app.conf.broker_transport_options)
 
     def reset_pools() -> None:
+        # kombu keeps its connection and producer pools in global registries keyed by the
+        # connection: closing the app's pool alone leaves a closed pool there for the next
+        # test's enqueue ("Acquire on closed pool"); reset clears the registries too
+        from kombu import pools as kombu_pools
+
         if app._pool is not None:
             app._pool.force_close_all()
         app._pool = None
         app.amqp._producer_pool = None
+        kombu_pools.reset()
 
     reset_pools()
     app.conf.broker_url = server.url
