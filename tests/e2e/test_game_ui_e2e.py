@@ -39,6 +39,14 @@ def _context(browser, live_server, viewport, touch=False):
     return context
 
 
+def _settle(page):
+    """Send what waits and leave the page, so no request of the game is still running when
+    the test's database is flushed (a move batch in flight held it up)."""
+    page.evaluate("window.__game && window.__game.flush()")
+    page.wait_for_function("!window.__game || window.__game.idle()", polling=100)
+    page.goto("about:blank")
+
+
 def _open(page, username):
     login(page, username, PASSWORD)
     page.goto("/play/")
@@ -90,6 +98,7 @@ def test_the_board_never_overflows_its_column(browser, live_server, player, widt
         side["y"] < board["y"] + board["height"] and side["x"] < board["x"] + board["width"]
     )
     assert not overlaps_side, "the side panel covers the board"
+    _settle(page)
     context.close()
 
 
@@ -115,6 +124,7 @@ def test_a_tap_in_inspect_mode_keeps_the_enlarged_tile_open(browser, live_server
     card = _box(page, ".inspector-card")
     page.touchscreen.tap(card["x"] + card["width"] / 2, card["y"] - 8)
     page.wait_for_selector("#inspector", state="hidden")
+    _settle(page)
     context.close()
 
 
@@ -163,6 +173,7 @@ def test_on_a_phone_board_boosters_inspect_and_messages_are_in_view_together(
     page.wait_for_function("window.__game.state.used.shuffle === 1", polling=100)
     assert page.inner_text("#status").startswith("Shuffled"), page.inner_text("#status")
     assert _in_view(_box(page, "#board"), PHONE)
+    _settle(page)
     context.close()
 
 
@@ -184,6 +195,7 @@ def test_new_images_carry_a_badge_on_the_board(page, player):
     known = [i for i in range(80) if i not in cells][:10]
     assert all(page.evaluate(f"({badge_pixels})({i})") == 0 for i in known)
     assert "?" in page.inner_text("#board-help")
+    _settle(page)
 
 
 def test_the_players_xp_moves_while_playing(page, player):
@@ -198,6 +210,7 @@ def test_the_players_xp_moves_while_playing(page, player):
     page.wait_for_function(f"Number(document.querySelector('#player-xp').textContent) > {before}")
     assert "player level" in page.inner_text("#player-record")
     assert page.inner_text(".hud-item .hud-label") == "GAME LEVEL"  # the game's, named apart
+    _settle(page)
 
 
 def test_new_game_asks_before_ending_a_running_game(page, player):
@@ -216,6 +229,7 @@ def test_new_game_asks_before_ending_a_running_game(page, player):
     # the Inspect toggle is no longer beside it
     inspect, new = _box(page, "#inspect-toggle"), _box(page, "#new-game")
     assert abs(inspect["y"] - new["y"]) > 40 or abs(inspect["x"] - new["x"]) > 300
+    _settle(page)
 
 
 def test_the_board_can_be_played_with_the_keyboard(page, player):
@@ -247,6 +261,7 @@ def test_the_board_can_be_played_with_the_keyboard(page, player):
     assert len(page.evaluate("window.__game.chain")) == 1
     page.keyboard.press("Escape")
     assert page.evaluate("window.__game.chain") == []
+    _settle(page)
 
 
 def test_a_level_played_by_touch_on_a_phone(browser, live_server, settings):
@@ -274,4 +289,5 @@ def test_a_level_played_by_touch_on_a_phone(browser, live_server, settings):
     assert "cleared" in page.inner_text("#overlay-title")
     assert page.evaluate("document.activeElement.id") == "overlay-button"  # focused
     assert "images labelled" in page.inner_text("#overlay-figures").lower()
+    _settle(page)
     context.close()
