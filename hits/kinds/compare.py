@@ -23,20 +23,21 @@ from __future__ import annotations
 
 from typing import Any
 
-from django.utils.html import escape, format_html, format_html_join
+from django.utils.html import escape, format_html
 
 from crowdplatform.core.text import text_problem
+from crowdplatform.quality.spam import ratings_match
 from hits.kinds import KindValidationError, register
 from hits.kinds.build import MAX_CLASS_NAME, clean_grid, clean_text, grid_html, reject_unknown
 from hits.kinds.rate import (
     HIGH,
-    LABELS,
     LOW,
     MAX_ID,
     _number,
     _score,
     aggregate_ratings,
     clean_scores,
+    rated_models_html,
 )
 
 MAX_MODELS = 6
@@ -173,22 +174,7 @@ class CompareKind:
             if reference
             else ""
         )
-        cells = format_html_join(
-            "",
-            '<figure style="display:inline-block;vertical-align:top;width:8.5em;'
-            'margin:4px 6px;text-align:center">{}'
-            "<figcaption>{}. {} — <strong>{}</strong> {}</figcaption></figure>",
-            (
-                (
-                    grid_html(m["grid"], cell_px=9),
-                    n,
-                    m["id"],
-                    ratings.get(m["id"], "—"),
-                    LABELS.get(ratings.get(m["id"]), ""),
-                )
-                for n, m in enumerate(payload.get("models", []), start=1)
-            ),
-        )
+        cells = rated_models_html(payload, ratings)
         return format_html(
             '<div class="hit-answer hit-answer-compare"><p><strong>{}</strong></p>{}{}</div>',
             question_text(payload),
@@ -214,11 +200,13 @@ class CompareKind:
         tolerance = float((config or {}).get("gold_tolerance", GOLD_TOLERANCE))
         gold = (gold_answer or {}).get("ratings") or {}
         given = (answer or {}).get("ratings") or {} if isinstance(answer, dict) else {}
-        for model_id, value in gold.items():
-            mine = _score(given.get(model_id), LOW, HIGH)
-            if mine is None or abs(mine - value) > tolerance:
-                return False
-        return bool(gold)
+        ids = sorted(gold)
+        return bool(ids) and ratings_match(
+            [_score(given.get(i), LOW, HIGH) for i in ids],
+            [gold[i] for i in ids],
+            tolerance=tolerance,
+            min_share=1,
+        )
 
     def rating_vector(self, answer: dict[str, Any], payload: dict[str, Any]) -> list[float]:
         """The answer's ratings in the payload's candidate order (dynamic overlap)."""

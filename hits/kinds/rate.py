@@ -193,6 +193,27 @@ def aggregate_ratings(answers: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     return {"models": {model_id: satisfaction(v) for model_id, v in per_model.items()}}
 
 
+def rated_models_html(payload: Mapping[str, Any], ratings: Mapping[str, Any]) -> str:
+    """Each model of the payload drawn, with its number, id and rating (the rate and
+    compare kinds' review)."""
+    return format_html_join(
+        "",
+        '<figure style="display:inline-block;vertical-align:top;width:8.5em;'
+        'margin:4px 6px;text-align:center">{}'
+        "<figcaption>{}. {} — <strong>{}</strong> {}</figcaption></figure>",
+        (
+            (
+                grid_html(m["grid"], cell_px=9),
+                n,
+                m["id"],
+                ratings.get(m["id"], "—"),
+                LABELS.get(ratings.get(m["id"]), ""),
+            )
+            for n, m in enumerate(payload.get("models", []), start=1)
+        ),
+    )
+
+
 # --------------------------------------------------------------------------- the kind
 
 
@@ -215,23 +236,7 @@ class RateKind:
     def render_answer(self, answer: dict[str, Any], payload: dict[str, Any]) -> str:
         if not isinstance(answer, dict):
             return escape("(no answer)")
-        ratings = answer.get("ratings") or {}
-        cells = format_html_join(
-            "",
-            '<figure style="display:inline-block;vertical-align:top;width:8.5em;'
-            'margin:4px 6px;text-align:center">{}'
-            "<figcaption>{}. {} — <strong>{}</strong> {}</figcaption></figure>",
-            (
-                (
-                    grid_html(m["grid"], cell_px=9),
-                    n,
-                    m["id"],
-                    ratings.get(m["id"], "—"),
-                    LABELS.get(ratings.get(m["id"]), ""),
-                )
-                for n, m in enumerate(payload.get("models", []), start=1)
-            ),
-        )
+        cells = rated_models_html(payload, answer.get("ratings") or {})
         return format_html(
             # min-width: in the admin's narrow answer column the ten drawings wrap into
             # rows of four instead of a one-per-line column
